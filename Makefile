@@ -1,0 +1,28 @@
+# The two commands of the README. Each sets itself up: a .venv with the package and its test extras.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: test report lint bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[test]"
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+report: $(STAMP)
+	$(PY) -m study run
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check nlrdm baselines study tests
+
+bench: $(STAMP)
+	$(PY) -m study bench
+
+clean:
+	rm -rf $(VENV) .pytest_cache build *.egg-info
