@@ -1,0 +1,207 @@
+"""One modal equation as a regression problem, shared by every structure-selection method.
+
+Eq. 10 rearranged: the target is ``y = f_r - m_r a_r`` and the regressors are the always-in
+linear columns (``v_r`` for ``c_r``, ``p_r`` for ``k_r``) plus the candidate nonlinear terms, so
+that coefficients carry the sign they have on the left-hand side of Eq. 15::
+
+    c v_r + k p_r + sum_j A_j term_j = f_r - m_r a_r
+
+Every method sees the same :class:`RegressionProblem` (same columns, same random half split) and
+returns the same :class:`Selection`, which is what makes the comparison fair.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nlrdm.errors import IdentificationError, OptionError
+
+
+def nmse(y: np.ndarray, y_hat: np.ndarray) -> float:
+    """Normalised mean square error in percent.
+
+    ``100 * sum((y - y_hat)^2) / (N * var(y))``: under 5 % is a good model, under 1 % excellent.
+
+    Parameters
+    ----------
+    y, y_hat : ndarray, shape (N,)
+        Measured and predicted values.
+    """
+    variance = float(np.var(y))
+    if variance == 0.0:
+        raise IdentificationError("NMSE is undefined: the measured signal is constant")
+    return float(100.0 * np.mean((y - y_hat) ** 2) / variance)
+
+
+def split_half(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Random half split of the time instants, as in the paper (section VIII).
+
+    Parameters
+    ----------
+    n_samples : int
+        Number of time instants N.
+    seed : int
+        Seed of ``numpy.random.default_rng``; the same seed gives the same split.
+
+    Returns
+    -------
+    train, valid : ndarray of int, shapes (N // 2,) and (N - N // 2,)
+        Sorted sample indices of the identification and validation halves.
+    """
+    if n_samples < 4:
+        raise IdentificationError(f"too few samples to split in halves: {n_samples}")
+    order = np.random.default_rng(seed).permutation(n_samples)
+    half = n_samples // 2
+    return np.sort(order[:half]), np.sort(order[half:])
+
+
+@dataclass(frozen=True)
+class RegressionProblem:
+    """Candidate columns, always-in columns and target of one modal equation, with its split.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (N, n_candidates)
+        Candidate nonlinear terms evaluated on the modal responses.
+    y : ndarray, shape (N,)
+        Target ``f_r - m_r a_r`` (N).
+    forced : ndarray, shape (N, n_forced)
+        Always-in columns, normally ``[v_r, p_r]``.
+    names : tuple of str
+        Term names of the candidate columns (DESIGN.md grammar).
+    forced_names : tuple of str
+        Names of the always-in coefficients, normally ``("c", "k")``.
+    train, valid : ndarray of int
+        Sample indices of the identification and validation halves.
+    """
+
+    theta: np.ndarray
+    y: np.ndarray
+    forced: np.ndarray
+    names: tuple[str, ...]
+    forced_names: tuple[str, ...]
+    train: np.ndarray
+    valid: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = self.y.shape[0]
+        if self.theta.shape != (n, len(self.names)):
+            raise OptionError(f"theta has shape {self.theta.shape}, expected ({n}, {len(self.names)})")
+        if self.forced.shape != (n, len(self.forced_names)):
+            raise OptionError(
+                f"forced has shape {self.forced.shape}, expected ({n}, {len(self.forced_names)})"
+            )
+        if len(set(self.names)) != len(self.names):
+            raise OptionError(f"candidate names repeat: {self.names}")
+
+    @property
+    def n_candidates(self) -> int:
+        """Number of candidate columns."""
+        return len(self.names)
+
+    def design(self, columns: tuple[int, ...] | list[int], rows: np.ndarray) -> np.ndarray:
+        """Forced columns followed by the chosen candidate columns, on the given rows."""
+        return np.hstack([self.forced[rows], self.theta[np.ix_(rows, list(columns))]])
+
+    def fit(self, columns: tuple[int, ...] | list[int]) -> np.ndarray:
+        """Least squares on the training half.
+
+        Returns
+        -------
+        ndarray, shape (n_forced + len(columns),)
+            Forced coefficients first, then the candidates' in the order of ``columns``.
+        """
+        return lstsq_scaled(self.design(columns, self.train), self.y[self.train])
+
+    def score(self, columns: tuple[int, ...] | list[int], coefficients: np.ndarray,
+              rows: np.ndarray | None = None) -> float:
+        """NMSE (%) of a model on the validation half (or on ``rows``)."""
+        rows = self.valid if rows is None else rows
+        return nmse(self.y[rows], self.design(columns, rows) @ coefficients)
+
+
+def lstsq_scaled(design: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least squares with columns scaled to unit norm first.
+
+    Modal displacements are millimetres, so ``p^3`` is ~1e-8 beside ``v`` ~1e-1: scaling keeps
+    the SVD's rank decision about the columns' shapes, not their units.
+
+    Raises
+    ------
+    IdentificationError
+        If the scaled design matrix is rank deficient.
+    """
+    norms = np.linalg.norm(design, axis=0)
+    if np.any(norms == 0.0):
+        raise IdentificationError(f"a regressor is identically zero (columns {np.flatnonzero(norms == 0)})")
+    solution, _, rank, _ = np.linalg.lstsq(design / norms, y, rcond=None)
+    if rank < design.shape[1]:
+        raise IdentificationError(
+            f"the regressors are collinear: rank {rank} of {design.shape[1]} columns"
+        )
+    return solution / norms
+
+
+@dataclass(frozen=True)
+class Selection:
+    """What every structure-selection method returns, so one contract test covers them all.
+
+    Parameters
+    ----------
+    method : str
+        Method name (``"exhaustive"``, ``"sindy"``, ``"forward"``, ...).
+    terms : tuple of str
+        Selected candidate terms, in the problem's column order.
+    coefficients : dict of str to float
+        Coefficient of each selected term (left-hand-side sign, Eq. 15).
+    forced : dict of str to float
+        Coefficients of the always-in columns (``c``, ``k``).
+    nmse_train, nmse_valid : float
+        Equation-error NMSE (%) on the training and validation halves.
+    seconds : float
+        Wall-clock time of the selection.
+    details : dict
+        Method-specific extras (thresholds tried, ERR values, ...), JSON-serialisable.
+    """
+
+    method: str
+    terms: tuple[str, ...]
+    coefficients: dict[str, float]
+    forced: dict[str, float]
+    nmse_train: float
+    nmse_valid: float
+    seconds: float
+    details: dict = field(default_factory=dict)
+
+    @classmethod
+    def refit(cls, problem: RegressionProblem, method: str, columns: tuple[int, ...] | list[int],
+              seconds: float, details: dict | None = None) -> Selection:
+        """Least-squares refit of the chosen columns on the training half, scored on both halves."""
+        columns = tuple(sorted(columns))
+        coefficients = problem.fit(columns)
+        return cls.from_coefficients(problem, method, columns, coefficients, seconds, details)
+
+    @classmethod
+    def from_coefficients(cls, problem: RegressionProblem, method: str,
+                          columns: tuple[int, ...] | list[int], coefficients: np.ndarray,
+                          seconds: float, details: dict | None = None) -> Selection:
+        """Record a model given by its columns and coefficients (forced first)."""
+        columns = tuple(columns)
+        n_forced = len(problem.forced_names)
+        return cls(
+            method=method,
+            terms=tuple(problem.names[j] for j in columns),
+            coefficients={problem.names[j]: float(a) for j, a in zip(columns, coefficients[n_forced:])},
+            forced={name: float(a) for name, a in zip(problem.forced_names, coefficients[:n_forced])},
+            nmse_train=problem.score(columns, coefficients, problem.train),
+            nmse_valid=problem.score(columns, coefficients, problem.valid),
+            seconds=float(seconds),
+            details=dict(details or {}),
+        )
+
+    def columns(self, problem: RegressionProblem) -> tuple[int, ...]:
+        """Indices of the selected terms in ``problem``'s candidate columns."""
+        index = {name: j for j, name in enumerate(problem.names)}
+        return tuple(index[name] for name in self.terms)
