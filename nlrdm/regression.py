@@ -88,7 +88,8 @@ class RegressionProblem:
     def __post_init__(self) -> None:
         n = self.y.shape[0]
         if self.theta.shape != (n, len(self.names)):
-            raise OptionError(f"theta has shape {self.theta.shape}, expected ({n}, {len(self.names)})")
+            raise OptionError(
+                f"theta has shape {self.theta.shape}, expected ({n}, {len(self.names)})")
         if self.forced.shape != (n, len(self.forced_names)):
             raise OptionError(
                 f"forced has shape {self.forced.shape}, expected ({n}, {len(self.forced_names)})"
@@ -135,7 +136,8 @@ def lstsq_scaled(design: np.ndarray, y: np.ndarray) -> np.ndarray:
     """
     norms = np.linalg.norm(design, axis=0)
     if np.any(norms == 0.0):
-        raise IdentificationError(f"a regressor is identically zero (columns {np.flatnonzero(norms == 0)})")
+        zero = np.flatnonzero(norms == 0.0)
+        raise IdentificationError(f"a regressor is identically zero (columns {zero})")
     solution, _, rank, _ = np.linalg.lstsq(design / norms, y, rcond=None)
     if rank < design.shape[1]:
         raise IdentificationError(
@@ -193,8 +195,10 @@ class Selection:
         return cls(
             method=method,
             terms=tuple(problem.names[j] for j in columns),
-            coefficients={problem.names[j]: float(a) for j, a in zip(columns, coefficients[n_forced:])},
-            forced={name: float(a) for name, a in zip(problem.forced_names, coefficients[:n_forced])},
+            coefficients={problem.names[j]: float(a)
+                          for j, a in zip(columns, coefficients[n_forced:])},
+            forced={name: float(a)
+                    for name, a in zip(problem.forced_names, coefficients[:n_forced])},
             nmse_train=problem.score(columns, coefficients, problem.train),
             nmse_valid=problem.score(columns, coefficients, problem.valid),
             seconds=float(seconds),

@@ -1,0 +1,439 @@
+"""Candidate terms of a modal restoring force, and the named physical effects they stand for.
+
+A term is a product of factors of the modal displacements ``p`` and velocities ``v``; its name is
+generated from its factors (DESIGN.md): displacement factors before velocity factors, kinds in a
+fixed order, mode index ascending — ``p1^3``, ``p1^2*p2``, ``v1*|v1|``, ``sign(v1)``,
+``tanh(v1/0.001)``, ``gap(p1,0.002)``, and ``1`` for the constant.
+
+A library is built from effects (``cubic_stiffness``, ``quadratic_damping``, ...), so that a
+diagnosis can speak of physics, not of columns. The default library ``cubic`` is the paper's
+Eq. 14: the ten cubic monomials of three retained nonlinear modes.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from itertools import combinations_with_replacement
+
+import numpy as np
+from numba import njit
+
+from nlrdm.errors import OptionError
+
+#: Factor kinds; the index is the kind's code in compiled evaluation.
+KINDS = ("p", "v", "absp", "absv", "sign", "tanh", "gap")
+#: Canonical order of factors in a name: displacement kinds before velocity kinds.
+_NAME_ORDER = ("p", "absp", "gap", "v", "absv", "sign", "tanh")
+_POWERED_KINDS = ("p", "absp", "v", "absv")
+
+
+@dataclass(frozen=True)
+class Factor:
+    """One factor of a term.
+
+    Parameters
+    ----------
+    kind : str
+        ``"p"`` p^power, ``"v"`` v^power, ``"absp"`` |p|^power, ``"absv"`` |v|^power,
+        ``"sign"`` sign(v), ``"tanh"`` tanh(v / param), ``"gap"`` p - param*clip(p/param, -1, 1).
+    mode : int
+        Mode number, from 1.
+    power : int
+        Exponent of the powered kinds (1 for the others).
+    param : float
+        Smoothing velocity of ``tanh`` (m/s) or gap half-width of ``gap`` (m); rounded to six
+        significant digits so that a name and its term map one to one.
+    """
+
+    kind: str
+    mode: int
+    power: int = 1
+    param: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise OptionError(f"unknown factor kind {self.kind!r}; known: {', '.join(KINDS)}")
+        if self.mode < 1:
+            raise OptionError(f"mode numbers start at 1, got {self.mode}")
+        if self.power < 1 or (self.power != 1 and self.kind not in _POWERED_KINDS):
+            raise OptionError(f"bad power {self.power} for a {self.kind!r} factor")
+        needs_param = self.kind in ("tanh", "gap")
+        if needs_param and not self.param > 0.0:
+            raise OptionError(
+                f"a {self.kind!r} factor needs a positive parameter, got {self.param}")
+        object.__setattr__(self, "param", float(f"{self.param:.6g}") if needs_param else 0.0)
+
+    @property
+    def name(self) -> str:
+        """The factor as written in a term name."""
+        base = {
+            "p": f"p{self.mode}", "v": f"v{self.mode}",
+            "absp": f"|p{self.mode}|", "absv": f"|v{self.mode}|",
+            "sign": f"sign(v{self.mode})",
+            "tanh": f"tanh(v{self.mode}/{self.param:.6g})",
+            "gap": f"gap(p{self.mode},{self.param:.6g})",
+        }[self.kind]
+        return base if self.power == 1 else f"{base}^{self.power}"
+
+    def _order(self) -> tuple:
+        return (_NAME_ORDER.index(self.kind), self.mode, self.param)
+
+
+@dataclass(frozen=True)
+class Term:
+    """A product of factors; the empty product is the constant ``1``."""
+
+    factors: tuple[Factor, ...] = ()
+
+    def __post_init__(self) -> None:
+        merged: dict[tuple, Factor] = {}
+        for factor in self.factors:
+            key = factor._order()
+            if key in merged and factor.kind in _POWERED_KINDS:
+                old = merged[key]
+                merged[key] = Factor(old.kind, old.mode, old.power + factor.power, old.param)
+            elif key in merged:
+                raise OptionError(f"factor {factor.name} repeats in a term")
+            else:
+                merged[key] = factor
+        object.__setattr__(self, "factors", tuple(merged[k] for k in sorted(merged)))
+
+    @property
+    def name(self) -> str:
+        """Canonical name (DESIGN.md grammar)."""
+        return "*".join(f.name for f in self.factors) or "1"
+
+    @property
+    def modes(self) -> tuple[int, ...]:
+        """Modes the term depends on, ascending."""
+        return tuple(sorted({f.mode for f in self.factors}))
+
+    @property
+    def degree(self) -> int:
+        """Total polynomial degree (non-polynomial factors count one)."""
+        return sum(f.power for f in self.factors)
+
+    @property
+    def is_displacement_monomial(self) -> bool:
+        """True for a pure monomial of modal displacements (a stiffness term)."""
+        return bool(self.factors) and all(f.kind == "p" for f in self.factors)
+
+    def __str__(self) -> str:
+        return self.name
+
+
+_FACTOR_PATTERNS = (
+    (re.compile(r"^p(\d+)(?:\^(\d+))?$"), "p"),
+    (re.compile(r"^v(\d+)(?:\^(\d+))?$"), "v"),
+    (re.compile(r"^\|p(\d+)\|(?:\^(\d+))?$"), "absp"),
+    (re.compile(r"^\|v(\d+)\|(?:\^(\d+))?$"), "absv"),
+    (re.compile(r"^sign\(v(\d+)\)$"), "sign"),
+    (re.compile(r"^tanh\(v(\d+)/([0-9.eE+-]+)\)$"), "tanh"),
+    (re.compile(r"^gap\(p(\d+),([0-9.eE+-]+)\)$"), "gap"),
+)
+
+
+def parse_term(name: str) -> Term:
+    """Term from its name; the inverse of :attr:`Term.name`.
+
+    Raises
+    ------
+    OptionError
+        If ``name`` does not follow the term grammar.
+    """
+    text = name.replace(" ", "")
+    if text == "1":
+        return Term()
+    return Term(tuple(_parse_factor(part, name) for part in text.split("*")))
+
+
+def _parse_factor(text: str, name: str) -> Factor:
+    for pattern, kind in _FACTOR_PATTERNS:
+        match = pattern.match(text)
+        if not match:
+            continue
+        mode, extra = int(match.group(1)), match.group(2) if pattern.groups > 1 else None
+        if kind in ("tanh", "gap"):
+            return Factor(kind, mode, param=_parse_number(extra, name))
+        return Factor(kind, mode, power=int(extra) if extra else 1)
+    raise OptionError(f"cannot read term {name!r}: unknown factor {text!r}")
+
+
+def _parse_number(text: str, name: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise OptionError(f"cannot read the parameter of term {name!r}") from None
+
+
+def evaluate(terms: Sequence[Term], p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Evaluate terms on modal responses.
+
+    Parameters
+    ----------
+    terms : sequence of Term
+    p, v : ndarray, shape (N, R)
+        Modal displacements (m) and velocities (m/s); column ``r - 1`` is mode r.
+
+    Returns
+    -------
+    ndarray, shape (N, len(terms))
+    """
+    p, v = np.atleast_2d(p), np.atleast_2d(v)
+    n_modes = p.shape[1]
+    theta = np.ones((p.shape[0], len(terms)))
+    for j, term in enumerate(terms):
+        for factor in term.factors:
+            if factor.mode > n_modes:
+                raise OptionError(
+                    f"term {term.name} needs mode {factor.mode}; the record has {n_modes}")
+            theta[:, j] *= _factor_values(factor, p[:, factor.mode - 1], v[:, factor.mode - 1])
+    return theta
+
+
+def _factor_values(factor: Factor, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    kind, k, a = factor.kind, factor.power, factor.param
+    if kind == "p":
+        return p**k
+    if kind == "v":
+        return v**k
+    if kind == "absp":
+        return np.abs(p) ** k
+    if kind == "absv":
+        return np.abs(v) ** k
+    if kind == "sign":
+        return np.sign(v)
+    if kind == "tanh":
+        return np.tanh(v / a)
+    return p - a * np.clip(p / a, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class TermCode:
+    """Terms flattened into arrays for compiled evaluation (see :func:`term_values`).
+
+    Factors of term ``j`` are rows ``start[j]:start[j + 1]``; ``kind`` indexes :data:`KINDS`,
+    ``state`` is the 0-based mode index.
+    """
+
+    kind: np.ndarray
+    state: np.ndarray
+    power: np.ndarray
+    param: np.ndarray
+    start: np.ndarray
+
+    @property
+    def n_terms(self) -> int:
+        """Number of encoded terms."""
+        return len(self.start) - 1
+
+
+def encode(terms: Sequence[Term]) -> TermCode:
+    """Flatten terms for :func:`term_values`."""
+    factors = [f for term in terms for f in term.factors]
+    lengths = [len(term.factors) for term in terms]
+    return TermCode(
+        kind=np.array([KINDS.index(f.kind) for f in factors], dtype=np.int64),
+        state=np.array([f.mode - 1 for f in factors], dtype=np.int64),
+        power=np.array([f.power for f in factors], dtype=np.int64),
+        param=np.array([f.param for f in factors], dtype=np.float64),
+        start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+    )
+
+
+@njit(cache=True)
+def term_values(kind, state, power, param, start, p, v, out):  # pragma: no cover - compiled
+    """Fill ``out[j]`` with term j at one instant (compiled; arrays from :func:`encode`).
+
+    ``p`` and ``v`` have shape (R,); ``out`` has shape (n_terms,).
+    """
+    for j in range(len(start) - 1):
+        value = 1.0
+        for i in range(start[j], start[j + 1]):
+            code = kind[i]
+            x = v[state[i]] if code in (1, 3, 4, 5) else p[state[i]]
+            if code <= 1:
+                value *= x ** power[i]
+            elif code <= 3:
+                value *= abs(x) ** power[i]
+            elif code == 4:
+                value *= (x > 0.0) - (x < 0.0)
+            elif code == 5:
+                value *= np.tanh(x / param[i])
+            else:
+                value *= x - param[i] * min(max(x / param[i], -1.0), 1.0)
+        out[j] = value
+
+
+# --- physical effects -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Effect:
+    """A named physical effect and the candidate terms that represent it.
+
+    Parameters
+    ----------
+    name : str
+        Effect name (DESIGN.md).
+    meaning : str
+        What it is physically, in words, for a diagnosis.
+    build : callable
+        ``build(modes, mode, param) -> list[Term]``: the terms for appropriated ``mode`` with
+        retained nonlinear ``modes``.
+    parameter : str or None
+        Name and unit of the effect's free parameter, if it has one.
+    identifiable : bool
+        False when accelerometer data cannot reveal it (a static offset has no dynamic signature).
+    """
+
+    name: str
+    meaning: str
+    build: Callable[[tuple[int, ...], int, float], list[Term]]
+    parameter: str | None = None
+    identifiable: bool = True
+
+
+def _monomials(modes: Sequence[int], degree: int) -> list[Term]:
+    return [Term(tuple(Factor("p", m) for m in combo))
+            for combo in combinations_with_replacement(sorted(modes), degree)]
+
+
+def _cross_cubic(modes: tuple[int, ...], mode: int, _param: float) -> list[Term]:
+    direct = Term((Factor("p", mode, 3),))
+    return [t for t in _monomials(modes, 3) if t != direct]
+
+
+EFFECTS: dict[str, Effect] = {
+    e.name: e
+    for e in (
+        Effect("cubic_stiffness",
+               "hardening (or softening) spring of the mode itself: the cubic part of the pylon "
+               "stiffness, Eq. 11-12",
+               lambda modes, r, _: [Term((Factor("p", r, 3),))]),
+        Effect("cross_coupling",
+               "cubic coupling to the other retained modes: the same pylon springs seen through "
+               "several mode shapes, or an imperfect appropriation",
+               _cross_cubic),
+        Effect("quadratic_stiffness",
+               "asymmetric stiffness: a spring stiffer one way than the other, the quadratic part "
+               "of Eq. 11-12",
+               lambda modes, r, _: _monomials(modes, 2)),
+        Effect("quadratic_damping",
+               "velocity-squared damping: air or fluid drag on a moving part",
+               lambda modes, r, _: [Term((Factor("v", r), Factor("absv", r)))]),
+        Effect("cubic_damping",
+               "damping that grows with the cube of velocity: viscous material or a damper "
+               "stiffening with rate",
+               lambda modes, r, _: [Term((Factor("v", r, 3),))]),
+        Effect("coulomb_friction",
+               "dry friction in a sliding joint or bolted interface: a force of constant size "
+               "opposing the velocity",
+               lambda modes, r, eps: [Term((Factor("tanh", r, param=eps),))],
+               parameter="smoothing velocity (m/s)"),
+        Effect("freeplay",
+               "freeplay: a gap in a joint, no stiffness inside it and a spring outside",
+               lambda modes, r, gap: [Term((Factor("gap", r, param=gap),))],
+               parameter="gap half-width (m)"),
+        Effect("static_offset",
+               "a constant force (preload or weight): a static deflection, which accelerometers "
+               "do not see",
+               lambda modes, r, _: [Term()],
+               identifiable=False),
+    )
+}
+
+#: Named libraries: the effects they are built from.
+LIBRARIES: dict[str, tuple[str, ...]] = {
+    "cubic": ("cubic_stiffness", "cross_coupling"),
+    "quadratic+cubic": ("quadratic_stiffness", "cubic_stiffness", "cross_coupling"),
+}
+
+
+def effect(name: str) -> Effect:
+    """The catalog entry of an effect; OptionError names the known ones."""
+    if name not in EFFECTS:
+        raise OptionError(f"unknown effect {name!r}; known: {', '.join(EFFECTS)}")
+    return EFFECTS[name]
+
+
+def library_effects(name: str) -> tuple[str, ...]:
+    """Effects of a named library; OptionError names the known libraries."""
+    if name not in LIBRARIES:
+        raise OptionError(f"unknown library {name!r}; known: {', '.join(LIBRARIES)}")
+    return LIBRARIES[name]
+
+
+def build_library(effects: Sequence[str], modes: Sequence[int], mode: int,
+                  params: Mapping[str, float] | None = None) -> list[Term]:
+    """Candidate terms of the given effects, without repeats, in effect order.
+
+    Parameters
+    ----------
+    effects : sequence of str
+        Effect names (see :data:`EFFECTS`).
+    modes : sequence of int
+        Retained nonlinear modes (1-based), e.g. (1, 2, 3) for Eq. 14.
+    mode : int
+        The appropriated mode r whose equation is fitted.
+    params : mapping of str to float, optional
+        Free parameter of each effect that has one (friction smoothing, gap).
+    """
+    modes = tuple(sorted(set(modes)))
+    if mode not in modes:
+        raise OptionError(f"mode {mode} is not among the retained modes {modes}")
+    params = dict(params or {})
+    terms: list[Term] = []
+    for name in effects:
+        entry = effect(name)
+        if entry.parameter and name not in params:
+            raise OptionError(f"effect {name!r} needs its {entry.parameter}")
+        for term in entry.build(modes, mode, params.get(name, 0.0)):
+            if term not in terms:
+                terms.append(term)
+    return terms
+
+
+def effect_of(term: Term, mode: int) -> str:
+    """The catalog effect a term belongs to, for appropriated ``mode``."""
+    kinds = {f.kind for f in term.factors}
+    if not term.factors:
+        return "static_offset"
+    if "gap" in kinds:
+        return "freeplay"
+    if kinds & {"tanh", "sign"}:
+        return "coulomb_friction"
+    if kinds == {"v", "absv"}:
+        return "quadratic_damping"
+    if kinds == {"v"} and term.degree == 3:
+        return "cubic_damping"
+    if term.is_displacement_monomial and term.degree == 2:
+        return "quadratic_stiffness"
+    if term.is_displacement_monomial and term.degree == 3:
+        return "cubic_stiffness" if term.modes == (mode,) else "cross_coupling"
+    return "other"
+
+
+def candidate_parameters(name: str, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Values of an effect's free parameter to try, scaled to the measured response.
+
+    Parameters
+    ----------
+    name : str
+        ``"coulomb_friction"`` or ``"freeplay"``.
+    p, v : ndarray, shape (N,)
+        Modal displacement and velocity of the appropriated mode.
+
+    Returns
+    -------
+    ndarray
+        Smoothing velocities (0.1 % to 10 % of the peak velocity) or gap half-widths (1 % to
+        60 % of the peak displacement), log-spaced.
+    """
+    if name == "coulomb_friction":
+        return np.geomspace(1e-3, 1e-1, 9) * float(np.max(np.abs(v)))
+    if name == "freeplay":
+        return np.geomspace(1e-2, 0.6, 13) * float(np.max(np.abs(p)))
+    raise OptionError(f"effect {name!r} has no free parameter")
