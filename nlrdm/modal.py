@@ -1,0 +1,290 @@
+"""Linear modal model from burst-random records: poles, real mode shapes, modal masses.
+
+Pipeline of :func:`estimate_modal_model`: H1 FRF matrix (``nlrdm.frf``) -> PolyMAX stabilization
+and automatic pole picking (``nlrdm.polymax``) -> LSFD residues at every sensor/shaker with
+lower and upper residual terms -> real normal-mode shapes and modal masses -> MMIF force
+patterns (``nlrdm.appropriate``).
+
+Shape convention (the whole project): each shape is scaled to unit maximum absolute value over
+the sensors and is positive at the sensor collocated with shaker 1; ``modal_mass`` is
+``phi^T M phi`` for that scaling, so ``phi / sqrt(modal_mass)`` is mass-normalised. Normal modes
+are real (proportional damping assumed): each complex shape is turned to its best real phase and
+its real part kept.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from nlrdm.appropriate import force_pattern
+from nlrdm.errors import IdentificationError, OptionError, RecordError
+from nlrdm.frf import FRF, TimeRecord, h1_frf
+from nlrdm.polymax import pick_poles, stabilization_diagram
+
+
+@dataclass(frozen=True)
+class ModalModel:
+    """Linear modal model of a structure (DESIGN.md "Modal model").
+
+    Attributes
+    ----------
+    freq_hz : ndarray, shape (n,)
+        Undamped natural frequencies (Hz).
+    zeta : ndarray, shape (n,)
+        Viscous damping ratios.
+    modal_mass : ndarray, shape (n,)
+        ``phi^T M phi`` (kg) for the unit-maximum shapes.
+    shapes : ndarray, shape (n_sensors, n)
+        Real shapes, unit max |.|, positive at shaker 1's sensor.
+    shapes_at_shakers : ndarray, shape (S, n)
+        The shapes at the shaker (driving-point) sensors.
+    appropriation : ndarray, shape (S, n)
+        MMIF force patterns, shaker 1 = 1.
+    nonlinear : ndarray, shape (n,) bool
+        Modes found to violate homogeneity.
+    """
+
+    freq_hz: np.ndarray
+    zeta: np.ndarray
+    modal_mass: np.ndarray
+    shapes: np.ndarray
+    shapes_at_shakers: np.ndarray
+    appropriation: np.ndarray
+    nonlinear: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.freq_hz).size
+        if np.asarray(self.nonlinear).size == 0:
+            object.__setattr__(self, "nonlinear", np.zeros(n, dtype=bool))
+        for name in ("zeta", "modal_mass", "nonlinear"):
+            if np.asarray(getattr(self, name)).shape != (n,):
+                raise RecordError(f"modal model: {name} must have shape ({n},)")
+        for name in ("shapes", "shapes_at_shakers", "appropriation"):
+            if np.asarray(getattr(self, name)).ndim != 2 or getattr(self, name).shape[1] != n:
+                raise RecordError(f"modal model: {name} must have {n} columns")
+
+    @property
+    def mass_normalised(self) -> np.ndarray:
+        """Mass-normalised shapes ``phi / sqrt(m)`` (n_sensors, n)."""
+        return self.shapes / np.sqrt(self.modal_mass)
+
+    def to_dict(self) -> dict:
+        """The DESIGN.md JSON object ``{"modes": [...]}``."""
+        return {"modes": [{"frequency_hz": float(self.freq_hz[r]),
+                           "damping_ratio": float(self.zeta[r]),
+                           "modal_mass": float(self.modal_mass[r]),
+                           "shape": self.shapes[:, r].tolist(),
+                           "shape_at_shakers": self.shapes_at_shakers[:, r].tolist(),
+                           "appropriation": self.appropriation[:, r].tolist(),
+                           "nonlinear": bool(self.nonlinear[r])}
+                          for r in range(self.freq_hz.size)]}
+
+    @classmethod
+    def from_dict(cls, obj: dict) -> ModalModel:
+        """Inverse of :meth:`to_dict`; RecordError on missing keys."""
+        try:
+            modes = obj["modes"]
+            col = lambda key: np.array([m[key] for m in modes], dtype=float)  # noqa: E731
+            return cls(col("frequency_hz"), col("damping_ratio"), col("modal_mass"),
+                       col("shape").T, col("shape_at_shakers").T, col("appropriation").T,
+                       np.array([bool(m.get("nonlinear", False)) for m in modes]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise RecordError(f"modal model JSON is malformed: {exc}") from exc
+
+    def save(self, path: str | Path) -> None:
+        """Write the JSON to ``path`` atomically."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=1))
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> ModalModel:
+        """Read a modal model JSON file."""
+        try:
+            return cls.from_dict(json.loads(Path(path).read_text()))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise RecordError(f"cannot read modal model {path}: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class Residues:
+    """LSFD fit of the FRF matrix with the poles held fixed.
+
+    Attributes
+    ----------
+    pole : ndarray, shape (n,) complex
+        Poles (rad/s).
+    residue : ndarray, shape (n, n_sensors, S) complex
+        Receptance residues ``A`` of ``A / (i w - lambda) + conj(A) / (i w - conj(lambda))``.
+    lower, upper : ndarray, shape (n_sensors, S)
+        Lower (accelerance constant, 1/kg) and upper (receptance constant, m/N) residuals.
+    """
+
+    pole: np.ndarray
+    residue: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def synthesize(self, freq_hz: np.ndarray) -> np.ndarray:
+        """Accelerance (F, n_sensors, S) of the fitted model."""
+        basis = _basis(2 * np.pi * np.asarray(freq_hz), self.pole)
+        coef = np.concatenate([self.residue.real, self.residue.imag,
+                               self.lower[None], self.upper[None]])
+        return np.einsum("fk,kos->fos", basis, coef)
+
+
+def lsfd(frf: FRF, poles: np.ndarray, band_hz: tuple[float, float]) -> Residues:
+    """Least-squares frequency-domain residues at every sensor and shaker, poles fixed.
+
+    The accelerance model is ``-w^2 [sum_r A_r/(iw - l_r) + conj(A_r)/(iw - conj l_r) + UR] + LR``
+    (real residuals LR, UR); it is linear in ``Re A, Im A, LR, UR``, so one real least-squares
+    solve with every FRF as a right-hand side.
+
+    Parameters
+    ----------
+    frf : FRF
+    poles : ndarray, shape (n,) complex
+        Poles (rad/s), positive imaginary parts.
+    band_hz : (float, float)
+        Fitting band (Hz).
+
+    Returns
+    -------
+    Residues
+    """
+    sub = frf.band(band_hz)
+    basis = _basis(2 * np.pi * sub.freq_hz, poles)                       # (F, 2n+2)
+    n_f, n_out, n_in = sub.H.shape
+    A = np.vstack([basis.real, basis.imag])
+    scale = np.linalg.norm(A, axis=0)
+    rhs = sub.H.reshape(n_f, -1)
+    b = np.vstack([rhs.real, rhs.imag])
+    coef = np.linalg.lstsq(A / scale, b, rcond=None)[0] / scale[:, None]
+    coef = coef.reshape(-1, n_out, n_in)
+    n = poles.size
+    return Residues(np.asarray(poles), coef[:n] + 1j * coef[n:2 * n], coef[2 * n], coef[2 * n + 1])
+
+
+def _basis(omega: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    """Accelerance basis (F, 2n+2): Re-residue, Im-residue columns per mode, then LR, UR."""
+    jw = 1j * omega[:, None]
+    first, second = 1.0 / (jw - poles[None]), 1.0 / (jw - np.conj(poles)[None])
+    acc = -(omega[:, None] ** 2)
+    return np.hstack([acc * (first + second), acc * 1j * (first - second),
+                      np.ones((omega.size, 1)), acc])
+
+
+def real_modes(res: Residues, shaker_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Real unit-maximum shapes and modal masses from LSFD residues.
+
+    For a real mode ``2 i w_d A_oi = phi_o phi_si / m`` (``w_d = Im lambda``). The shape is the
+    dominant left singular vector of ``2 i w_d A`` (n_sensors x S), turned to its best real phase
+    (the angle maximising the norm of the real part) and its real part kept; the modal mass is
+    the least-squares ``m`` in ``Q_oi = phi_o phi_si / m`` over all sensors and shakers, i.e.
+    scaled by the driving-point shape values.
+
+    Parameters
+    ----------
+    res : Residues
+    shaker_sensor : ndarray, shape (S,) int
+        Sensor collocated with each shaker.
+
+    Returns
+    -------
+    shapes : ndarray, shape (n_sensors, n)
+    modal_mass : ndarray, shape (n,)
+    """
+    n_out = res.residue.shape[1]
+    if np.any(shaker_sensor < 0) or np.any(shaker_sensor >= n_out):
+        raise RecordError(f"shaker_sensor {shaker_sensor.tolist()} outside 0..{n_out - 1}")
+    shapes, masses = [], []
+    for pole, A in zip(res.pole, res.residue, strict=True):
+        Q = 2j * pole.imag * A
+        u = np.linalg.svd(Q)[0][:, 0]
+        phi = (u * np.exp(-0.5j * np.angle(np.sum(u**2)))).real
+        phi /= np.abs(phi).max()
+        at_shaker = phi[shaker_sensor[0]]
+        phi *= np.sign(at_shaker if abs(at_shaker) > 1e-3 else phi[np.argmax(np.abs(phi))])
+        outer = np.outer(phi, phi[shaker_sensor])
+        inv_mass = np.sum(Q.real * outer) / np.sum(outer**2)
+        if inv_mass <= 0:
+            raise IdentificationError(f"mode at {abs(pole) / 2 / np.pi:.3f} Hz has a negative "
+                                      f"modal mass (residues inconsistent with a real mode)")
+        shapes.append(phi)
+        masses.append(1.0 / inv_mass)
+    return np.array(shapes).T, np.array(masses)
+
+
+def default_band(frf: FRF, floor: float = 1e-3, margin: float = 0.05) -> tuple[float, float]:
+    """Band (Hz) where the force power exceeds ``floor`` x its peak, ``margin`` in at each end."""
+    excited = frf.freq_hz[frf.force_power > floor * frf.force_power.max()]
+    if excited.size < 2:
+        raise RecordError("the records' forces excite no band")
+    lo, hi = excited[0], excited[-1]
+    return (lo + margin * (hi - lo), hi - margin * (hi - lo))
+
+
+def estimate_modal_model(records: Sequence[TimeRecord], band_hz: tuple[float, float] | None = None,
+                         n_modes: int | None = None, max_order: int = 30, nfft: int | None = None,
+                         window: str = "boxcar") -> ModalModel:
+    """Linear modal model from burst-random records (the ``nlrdm modal`` command).
+
+    Parameters
+    ----------
+    records : sequence of records
+        ``t`` (N,), ``force`` (N, S), ``accel`` (N, n_sensors), ``shaker_sensor`` (S,); FRFs are
+        averaged across them.
+    band_hz : (float, float), optional
+        Analysis band (Hz). Default: the excited band (:func:`default_band`).
+    n_modes : int, optional
+        Keep the ``n_modes`` most persistent stable modes. Default: every persistent one.
+    max_order : int
+        Highest PolyMAX order of the stabilization diagram.
+    nfft, window
+        Passed to :func:`nlrdm.frf.h1_frf`.
+
+    Returns
+    -------
+    ModalModel
+        Modes ascending in frequency; ``nonlinear`` all False (see ``nlrdm.homogeneity``).
+    """
+    shaker_sensor = _shaker_sensor(records)
+    frf = h1_frf(records, nfft=nfft, window=window)
+    return modal_model_from_frf(frf, shaker_sensor, band_hz, n_modes, max_order)
+
+
+def modal_model_from_frf(frf: FRF, shaker_sensor: np.ndarray,
+                         band_hz: tuple[float, float] | None = None, n_modes: int | None = None,
+                         max_order: int = 30) -> ModalModel:
+    """:func:`estimate_modal_model` from an FRF matrix already estimated."""
+    band = default_band(frf) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
+    if not 0 < band[0] < band[1]:
+        raise OptionError(f"band {band_hz} Hz must satisfy 0 < low < high")
+    if n_modes is not None and n_modes < 1:
+        raise OptionError(f"n_modes {n_modes} must be at least 1")
+    poles = pick_poles(stabilization_diagram(frf, band, max_order), n_modes)
+    shapes, mass = real_modes(lsfd(frf, poles, band), shaker_sensor)
+    freq = np.abs(poles) / (2 * np.pi)
+    patterns = np.array([force_pattern(frf, f, search_hz=0.01 * f) for f in freq]).T
+    return ModalModel(freq, -poles.real / np.abs(poles), mass, shapes, shapes[shaker_sensor],
+                      patterns)
+
+
+def _shaker_sensor(records: Sequence[TimeRecord]) -> np.ndarray:
+    """The records' common ``shaker_sensor`` (S,) int."""
+    sensors = {tuple(np.asarray(r.shaker_sensor, dtype=int).tolist()) for r in records}
+    if len(sensors) != 1:
+        raise RecordError(f"records disagree on shaker_sensor: {sorted(sensors)}")
+    return np.array(sensors.pop(), dtype=int)
+
+
+def mac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """MAC matrix (n_a, n_b) between the columns of two real or complex shape matrices."""
+    num = np.abs(a.conj().T @ b) ** 2
+    return num / np.outer(np.sum(np.abs(a) ** 2, axis=0), np.sum(np.abs(b) ** 2, axis=0))
