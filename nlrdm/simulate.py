@@ -1,0 +1,617 @@
+"""Time integration, compiled: physical FE models with springs, and identified modal equations.
+
+Two integrators, each for what it is good at:
+
+* :func:`integrate_physical` — ``M x'' + C x' + K x + g(x) = F(t)`` by Newmark's average
+  acceleration rule (unconditionally stable, so the kHz modes of a finite-element beam do not
+  limit the step), with Newton iterations on the few nonlinear springs. The linear effective
+  matrix is inverted once; each step reduces the nonlinear solve to the springs' own
+  coordinates (Woodbury), so a step costs one matrix-vector product per term of the right-hand
+  side however many Newton iterations run.
+* :func:`simulate_modal`, :func:`simulate_equation`, :func:`simulate_equations_batch` —
+  identified modal equations ``m a + c v + k p + sum_j A_j term_j(p, v) = f`` (Eq. 15) by fixed
+  step classical Runge-Kutta (RK4), the terms evaluated by :func:`nlrdm.library.term_values`.
+
+Forces are given at the output samples and interpolated linearly within a step. A response
+that becomes non-finite or exceeds ``bound`` raises :class:`~nlrdm.errors.IntegrationError`
+with the time (the batch reports flags instead); no NaN is ever returned.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import ArrayLike
+
+from nlrdm.errors import IntegrationError, OptionError
+from nlrdm.library import TermCode, term_values
+
+_OK, _DIVERGED, _NO_CONVERGENCE = 0, 1, 2
+_NEWTON_ITERATIONS = 40
+
+
+@dataclass(frozen=True)
+class Springs:
+    """Polynomial springs acting along directions of the physical coordinates (Eq. 11-12).
+
+    Spring ``s`` stretches by ``d = direction[s] @ x`` (m or rad) and pushes back with
+    ``g(d) = c0 + c1 d + c2 d^2 + c3 d^3`` (N or N m), ``coeffs[s] = (c0, c1, c2, c3)``; the
+    generalised force on the coordinates is ``direction[s] * g(d)``.
+
+    Attributes
+    ----------
+    direction : numpy.ndarray, shape (n_springs, n_dof)
+    coeffs : numpy.ndarray, shape (n_springs, 4)
+    """
+
+    direction: np.ndarray
+    coeffs: np.ndarray
+
+    def __post_init__(self) -> None:
+        direction = np.atleast_2d(np.asarray(self.direction, dtype=float))
+        coeffs = np.atleast_2d(np.asarray(self.coeffs, dtype=float))
+        if coeffs.shape != (direction.shape[0], 4):
+            raise OptionError(f"spring coeffs must have shape ({direction.shape[0]}, 4), "
+                              f"got {coeffs.shape}")
+        if not (np.all(np.isfinite(direction)) and np.all(np.isfinite(coeffs))):
+            raise OptionError("spring directions and coefficients must be finite")
+        object.__setattr__(self, "direction", direction)
+        object.__setattr__(self, "coeffs", coeffs)
+
+    def force(self, x: np.ndarray) -> np.ndarray:
+        """Generalised spring force ``sum_s direction[s] g_s(direction[s] @ x)``, shape of ``x``."""
+        d = x @ self.direction.T
+        g = self.coeffs[:, 0] + d * (self.coeffs[:, 1] + d * (self.coeffs[:, 2]
+                                                              + d * self.coeffs[:, 3]))
+        return g @ self.direction
+
+
+@dataclass(frozen=True)
+class PhysicalResponse:
+    """Response of a physical model at the output samples.
+
+    Attributes
+    ----------
+    x, v, a : numpy.ndarray, shape (N, n_dof)
+        Displacement (m), velocity (m/s), acceleration (m/s^2) of each coordinate.
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+@dataclass(frozen=True)
+class ModalResponse:
+    """Response of modal equations at the output samples.
+
+    Attributes
+    ----------
+    p, v, a : numpy.ndarray
+        Modal displacement, velocity and acceleration; shape (N, R) from
+        :func:`simulate_modal`, (N,) for the one mode of :func:`simulate_equation`.
+    """
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatchResponse:
+    """Simulated displacement of one modal equation for many candidate models.
+
+    Attributes
+    ----------
+    p : numpy.ndarray, shape (n_models, N)
+        Modal displacement; after a divergence it holds the last bounded value.
+    diverged : numpy.ndarray of bool, shape (n_models,)
+    diverged_time : numpy.ndarray, shape (n_models,)
+        Time (s) of the divergence; ``inf`` for models that stayed bounded.
+    """
+
+    p: np.ndarray
+    diverged: np.ndarray
+    diverged_time: np.ndarray
+
+
+# --- physical models: Newmark average acceleration -----------------------------------------------
+
+
+def integrate_physical(M: ArrayLike, C: ArrayLike, K: ArrayLike, force: ArrayLike, dt: float,
+                       springs: Springs | None = None, x0: ArrayLike | None = None,
+                       v0: ArrayLike | None = None, substeps: int = 1,
+                       bound: float = 1e6) -> PhysicalResponse:
+    """Integrate ``M x'' + C x' + K x + g(x) = F(t)`` with Newmark average acceleration.
+
+    Unconditionally stable for linear systems (no step limit from stiff modes, no numerical
+    damping), second-order accurate: the period of a mode of ``omega`` rad/s lengthens by about
+    ``(omega h)^2 / 12`` with ``h = dt / substeps``. Newton iterations with the springs' tangent
+    stiffness solve each step to round-off.
+
+    Parameters
+    ----------
+    M, C, K : array_like, shape (n_dof, n_dof)
+        Mass (kg), damping (N s/m) and stiffness (N/m) matrices. ``M`` must be invertible.
+    force : array_like, shape (N, n_dof)
+        Generalised force (N) at the output samples; linear in between.
+    dt : float
+        Output sample interval (s).
+    springs : Springs, optional
+        Nonlinear springs ``g(x)``; ``None`` for a linear model.
+    x0, v0 : array_like, shape (n_dof,), optional
+        Initial displacement (m) and velocity (m/s); default zero.
+    substeps : int
+        Integration steps per output sample.
+    bound : float
+        Largest admissible ``|x|`` (m); beyond it, or at a non-finite value, integration stops.
+
+    Returns
+    -------
+    PhysicalResponse
+        ``x``, ``v``, ``a`` at the output samples, each (N, n_dof).
+
+    Raises
+    ------
+    IntegrationError
+        On divergence or if Newton does not converge, with the time.
+    """
+    M, C, K = (np.ascontiguousarray(a, dtype=float) for a in (M, C, K))
+    force = np.ascontiguousarray(force, dtype=float)
+    n_dof = M.shape[0]
+    if any(a.shape != (n_dof, n_dof) for a in (M, C, K)) or force.ndim != 2 \
+            or force.shape[1] != n_dof:
+        raise OptionError(f"M, C, K must be ({n_dof}, {n_dof}) and force (N, {n_dof}), got "
+                          f"{C.shape}, {K.shape}, {force.shape}")
+    h = _substep(dt, substeps)
+    springs = Springs(np.zeros((0, n_dof)), np.zeros((0, 4))) if springs is None else springs
+    if springs.direction.shape[1] != n_dof:
+        raise OptionError(f"spring directions must have {n_dof} columns, got "
+                          f"{springs.direction.shape[1]}")
+    x0 = _initial(x0, n_dof, "x0")
+    v0 = _initial(v0, n_dof, "v0")
+    try:
+        a0 = np.linalg.solve(M, force[0] - C @ v0 - K @ x0 - springs.force(x0))
+        k_inv = np.linalg.inv(K + (2.0 / h) * C + (4.0 / h**2) * M)
+    except np.linalg.LinAlgError:
+        raise OptionError("M (or the Newmark effective stiffness) is singular") from None
+    z = k_inv @ springs.direction.T
+    s = springs.direction @ z
+    out = [np.empty_like(force) for _ in range(3)]
+    status, index, amplitude = _newmark(M, C, k_inv, springs.direction, springs.coeffs,
+                                        np.ascontiguousarray(z), s, force, h, substeps,
+                                        x0, v0, a0, bound, *out)
+    if status != _OK:
+        what = "diverged" if status == _DIVERGED else "Newton iterations did not converge"
+        raise IntegrationError(f"physical integration {what} at t = {index * dt:.6g} s "
+                               f"(max |x| = {amplitude:.3g} m)", time=index * dt,
+                               amplitude=amplitude)
+    return PhysicalResponse(*out)
+
+
+def _substep(dt: float, substeps: int) -> float:
+    if not dt > 0.0 or int(substeps) != substeps or substeps < 1:
+        raise OptionError(f"need dt > 0 and an integer substeps >= 1, got {dt}, {substeps}")
+    return dt / substeps
+
+
+def _initial(value: ArrayLike | None, n: int, name: str) -> np.ndarray:
+    if value is None:
+        return np.zeros(n)
+    value = np.asarray(value, dtype=float)
+    if value.shape != (n,) or not np.all(np.isfinite(value)):
+        raise OptionError(f"{name} must be finite with shape ({n},), got {value.shape}")
+    return value.copy()
+
+
+@njit(cache=True)
+def _spring_solve(s, coeffs, b, d):  # pragma: no cover - compiled
+    """Newton on ``d + s g(d) = b`` (the step in spring coordinates); return g(d), ok."""
+    n = b.size
+    g = np.zeros(n)
+    slope = np.empty(n)
+    jac = np.empty((n, n))
+    for _ in range(_NEWTON_ITERATIONS):
+        for i in range(n):
+            c0, c1, c2, c3 = coeffs[i, 0], coeffs[i, 1], coeffs[i, 2], coeffs[i, 3]
+            g[i] = c0 + d[i] * (c1 + d[i] * (c2 + d[i] * c3))
+            slope[i] = c1 + d[i] * (2.0 * c2 + 3.0 * c3 * d[i])
+        residual = d + s @ g - b
+        for i in range(n):
+            for j in range(n):
+                jac[i, j] = s[i, j] * slope[j] + (1.0 if i == j else 0.0)
+        step = np.linalg.solve(jac, residual)
+        d -= step
+        scale = max(np.max(np.abs(d)), np.max(np.abs(b)))
+        if np.max(np.abs(step)) <= 1e-13 * scale or scale == 0.0:
+            for i in range(n):
+                g[i] = coeffs[i, 0] + d[i] * (coeffs[i, 1] + d[i] * (coeffs[i, 2]
+                                                                     + d[i] * coeffs[i, 3]))
+            return g, True
+    return g, False
+
+
+@njit(cache=True)
+def _newmark(M, C, k_inv, direction, coeffs, z, s, force, h, substeps, x, v, a, bound,
+             x_out, v_out, a_out):  # pragma: no cover - compiled
+    """Newmark (gamma = 1/2, beta = 1/4) steps; return (status, output index, max |x|)."""
+    n_out, n_dof = force.shape
+    x_out[0] = x
+    v_out[0] = v
+    a_out[0] = a
+    d = direction @ x
+    for n in range(n_out - 1):
+        for j in range(substeps):
+            w = (j + 1.0) / substeps
+            f = (1.0 - w) * force[n] + w * force[n + 1]
+            rhs = f + M @ ((4.0 / h**2) * x + (4.0 / h) * v + a) + C @ ((2.0 / h) * x + v)
+            y = k_inv @ rhs
+            x_new = y
+            if direction.shape[0] > 0:
+                d = d + h * (direction @ v)
+                g, ok = _spring_solve(s, coeffs, direction @ y, d)
+                if not ok:
+                    return _NO_CONVERGENCE, n + 1, np.max(np.abs(x))
+                x_new = y - z @ g
+            a = (4.0 / h**2) * (x_new - x - h * v) - a
+            v = (2.0 / h) * (x_new - x) - v
+            x = x_new
+        amplitude = np.max(np.abs(x))
+        if not (amplitude <= bound and np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
+            return _DIVERGED, n + 1, amplitude
+        x_out[n + 1] = x
+        v_out[n + 1] = v
+        a_out[n + 1] = a
+    return _OK, n_out - 1, 0.0
+
+
+# --- modal equations: RK4 --------------------------------------------------------------------
+
+
+def _active_code(code: TermCode, keep: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The code arrays of the kept terms only (zero coefficients cost nothing to simulate)."""
+    rows = [np.arange(code.start[j], code.start[j + 1]) for j in np.flatnonzero(keep)]
+    rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
+    lengths = np.diff(code.start)[keep]
+    start = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    return (code.kind[rows], code.state[rows], code.power[rows], code.param[rows], start)
+
+
+@njit(cache=True)
+def _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f, p, v, theta,
+                   out):  # pragma: no cover - compiled
+    term_values(kind, state, power, param, start, p, v, theta)
+    for r in range(p.size):
+        out[r] = (f[r] - c[r] * v[r] - k[r] * p[r] - coeffs[r] @ theta) / mass[r]
+
+
+@njit(cache=True)
+def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, substeps, p0,
+               v0, bound, p_out, v_out, a_out):  # pragma: no cover - compiled
+    """RK4 on all modal equations; return (status, last good output index, time, max |p|, |v|)."""
+    n_out, n_modes = force.shape
+    h = dt / substeps
+    theta = np.empty(len(start) - 1)
+    p, v = p0.copy(), v0.copy()
+    k1, k2, k3, k4 = np.empty(n_modes), np.empty(n_modes), np.empty(n_modes), np.empty(n_modes)
+    _accelerations(mass, c, k, kind, state, power, param, start, coeffs, force[0], p, v, theta, k1)
+    p_out[0] = p
+    v_out[0] = v
+    a_out[0] = k1
+    for n in range(n_out - 1):
+        df = (force[n + 1] - force[n]) / substeps
+        for j in range(substeps):
+            f0 = force[n] + j * df
+            _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f0, p, v,
+                           theta, k1)
+            _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f0 + 0.5 * df,
+                           p + 0.5 * h * v, v + 0.5 * h * k1, theta, k2)
+            _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f0 + 0.5 * df,
+                           p + 0.5 * h * v + 0.25 * h * h * k1, v + 0.5 * h * k2, theta, k3)
+            _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f0 + df,
+                           p + h * v + 0.5 * h * h * k2, v + h * k3, theta, k4)
+            p = p + h * v + h * h / 6.0 * (k1 + k2 + k3)
+            v = v + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            amplitude = max(np.max(np.abs(p)), np.max(np.abs(v)))
+            if not amplitude <= bound:
+                return _DIVERGED, n, (n + (j + 1.0) / substeps) * dt, amplitude
+        _accelerations(mass, c, k, kind, state, power, param, start, coeffs, force[n + 1], p, v,
+                       theta, k1)
+        p_out[n + 1] = p
+        v_out[n + 1] = v
+        a_out[n + 1] = k1
+    return _OK, n_out - 1, 0.0, 0.0
+
+
+@njit(cache=True)
+def _equation_acceleration(mass, c, k, kind, state, power, param, start, coeffs, r, n, w, force,
+                           p_in, v_in, p, v, pf, vf, theta):  # pragma: no cover - compiled
+    """Acceleration of mode r at ``t_n + w dt``, the other modes interpolated from the inputs."""
+    for i in range(pf.size):
+        pf[i] = (1.0 - w) * p_in[n, i] + w * p_in[n + 1, i]
+        vf[i] = (1.0 - w) * v_in[n, i] + w * v_in[n + 1, i]
+    pf[r] = p
+    vf[r] = v
+    term_values(kind, state, power, param, start, pf, vf, theta)
+    f = (1.0 - w) * force[n] + w * force[n + 1]
+    return (f - c * v - k * p - coeffs @ theta) / mass
+
+
+@njit(cache=True)
+def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force, p_in, v_in, dt,
+                  substeps, bound, p_out, v_out, a_out):  # pragma: no cover - compiled
+    """RK4 on one modal equation; return (status, last good output index, time, max |p|, |v|)."""
+    n_out = force.size
+    h = dt / substeps
+    theta = np.empty(len(start) - 1)
+    pf, vf = np.empty(p_in.shape[1]), np.empty(p_in.shape[1])
+    args = (mass, c, k, kind, state, power, param, start, coeffs, r)
+    p, v = p_in[0, r], v_in[0, r]
+    for n in range(n_out - 1):
+        a = _equation_acceleration(*args, n, 0.0, force, p_in, v_in, p, v, pf, vf, theta)
+        p_out[n], v_out[n], a_out[n] = p, v, a
+        for j in range(substeps):
+            w0, wm, w1 = j / substeps, (j + 0.5) / substeps, (j + 1.0) / substeps
+            k1 = _equation_acceleration(*args, n, w0, force, p_in, v_in, p, v, pf, vf, theta)
+            k2 = _equation_acceleration(*args, n, wm, force, p_in, v_in, p + 0.5 * h * v,
+                                        v + 0.5 * h * k1, pf, vf, theta)
+            k3 = _equation_acceleration(*args, n, wm, force, p_in, v_in,
+                                        p + 0.5 * h * v + 0.25 * h * h * k1, v + 0.5 * h * k2,
+                                        pf, vf, theta)
+            k4 = _equation_acceleration(*args, n, w1, force, p_in, v_in,
+                                        p + h * v + 0.5 * h * h * k2, v + h * k3, pf, vf, theta)
+            p = p + h * v + h * h / 6.0 * (k1 + k2 + k3)
+            v = v + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            amplitude = max(abs(p), abs(v))
+            if not amplitude <= bound:
+                return _DIVERGED, n, (n + w1) * dt, amplitude
+    last = n_out - 1
+    a = _equation_acceleration(*args, last - 1, 1.0, force, p_in, v_in, p, v, pf, vf, theta)
+    p_out[last], v_out[last], a_out[last] = p, v, a
+    return _OK, last, 0.0, 0.0
+
+
+@njit(cache=True, parallel=True)
+def _equation_batch(mass, c, k, kind, state, power, param, start, factor_offset, term_offset,
+                    coeffs, r, force, p_in, v_in, dt, substeps, bound, p_out, diverged,
+                    diverged_time):  # pragma: no cover - compiled
+    """Many models of one equation in parallel; model m's code is its slice of the flat arrays."""
+    n_out = force.size
+    for m in prange(c.size):
+        f0, f1 = factor_offset[m], factor_offset[m + 1]
+        t0, t1 = term_offset[m], term_offset[m + 1]
+        v_out, a_out = np.empty(n_out), np.empty(n_out)
+        status, last, time, _ = _equation_rk4(
+            mass, c[m], k[m], kind[f0:f1], state[f0:f1], power[f0:f1], param[f0:f1],
+            start[t0 + m:t1 + m + 1], coeffs[t0:t1], r, force, p_in, v_in, dt, substeps, bound,
+            p_out[m], v_out, a_out)
+        if status != _OK:
+            p_out[m, last + 1:] = p_out[m, last]
+            diverged[m] = True
+            diverged_time[m] = time
+
+
+def simulate_modal(mass: ArrayLike, c: ArrayLike, k: ArrayLike, code: TermCode,
+                   coeffs: ArrayLike, force: ArrayLike, dt: float, p0: ArrayLike | None = None,
+                   v0: ArrayLike | None = None, substeps: int = 4, bound: float = 1e6,
+                   names: Sequence[str] | None = None) -> ModalResponse:
+    """Integrate the coupled modal equations of an extended modal model (Eq. 15) by RK4.
+
+    ``m_r a_r + c_r v_r + k_r p_r + sum_j coeffs[r, j] term_j(p, v) = f_r`` for every mode r;
+    a row of zeros in ``coeffs`` is a linear mode.
+
+    Parameters
+    ----------
+    mass, c, k : array_like, shape (R,)
+        Modal mass (kg), damping (N s/m) and stiffness (N/m).
+    code : TermCode
+        The terms, from :func:`nlrdm.library.encode`.
+    coeffs : array_like, shape (R, n_terms)
+        Term coefficients, with the sign of the left-hand side.
+    force : array_like, shape (N, R)
+        Modal force (N) at the output samples; linear in between.
+    dt : float
+        Output sample interval (s).
+    p0, v0 : array_like, shape (R,), optional
+        Initial modal displacement (m) and velocity (m/s); default zero.
+    substeps : int
+        RK4 steps per output sample.
+    bound : float
+        Largest admissible ``|p|`` or ``|v|``.
+    names : sequence of str, optional
+        Term names, to say which terms drive a divergence.
+
+    Returns
+    -------
+    ModalResponse
+        ``p``, ``v``, ``a``, each (N, R).
+
+    Raises
+    ------
+    IntegrationError
+        If the response leaves ``bound``: time, amplitude and the largest terms there.
+    """
+    force = _float_array(force, 2, "force")
+    n_modes = force.shape[1]
+    mass, c, k = (_vector(x, n_modes, name) for x, name in ((mass, "mass"), (c, "c"), (k, "k")))
+    coeffs = _coefficients(coeffs, code, (n_modes, code.n_terms))
+    _substep(dt, substeps)
+    p0, v0 = _initial(p0, n_modes, "p0"), _initial(v0, n_modes, "v0")
+    keep = np.any(coeffs != 0.0, axis=0)
+    out = [np.empty_like(force) for _ in range(3)]
+    status, last, time, amplitude = _modal_rk4(
+        _positive(mass, "mass"), c, k, *_active_code(code, keep),
+        np.ascontiguousarray(coeffs[:, keep]), force, dt, substeps, p0, v0, bound, *out)
+    if status != _OK:
+        contributions = np.abs(coeffs * _terms_at(code, out[0][last], out[1][last])).max(axis=0)
+        raise _divergence("modal model", time, amplitude, contributions, names)
+    return ModalResponse(*out)
+
+
+def simulate_equation(mass: float, c: float, k: float, code: TermCode, coeffs: ArrayLike,
+                      mode: int, force: ArrayLike, p_inputs: ArrayLike, v_inputs: ArrayLike,
+                      dt: float, substeps: int = 4, bound: float = 1e6,
+                      names: Sequence[str] | None = None) -> ModalResponse:
+    """Integrate one identified modal equation, the other modes' measured responses as inputs.
+
+    ``m a + c v + k p + sum_j coeffs[j] term_j(p, v) = f`` for mode ``mode``; the terms read
+    the other modes from ``p_inputs`` and ``v_inputs``, interpolated linearly within a sample.
+    This is the simulation error of DESIGN.md.
+
+    Parameters
+    ----------
+    mass, c, k : float
+        Modal mass (kg), damping (N s/m) and stiffness (N/m) of the mode.
+    code : TermCode
+        The terms, from :func:`nlrdm.library.encode`.
+    coeffs : array_like, shape (n_terms,)
+    mode : int
+        The simulated mode, from 1.
+    force : array_like, shape (N,)
+        Modal force of the mode (N) at the output samples.
+    p_inputs, v_inputs : array_like, shape (N, R)
+        Measured modal displacements (m) and velocities (m/s) of all modes; the simulated
+        mode's column gives only the initial state.
+    dt : float
+        Output sample interval (s).
+    substeps : int
+        RK4 steps per output sample.
+    bound : float
+        Largest admissible ``|p|`` or ``|v|``.
+    names : sequence of str, optional
+        Term names, to say which terms drive a divergence.
+
+    Returns
+    -------
+    ModalResponse
+        ``p``, ``v``, ``a`` of the simulated mode, each (N,).
+
+    Raises
+    ------
+    IntegrationError
+        If the response leaves ``bound``: time, amplitude and the largest terms there.
+    """
+    force, p_in, v_in, r = _equation_inputs(force, p_inputs, v_inputs, mode, dt, substeps)
+    mass = float(_positive(np.array([mass], dtype=float), "mass")[0])
+    coeffs = _coefficients(coeffs, code, (code.n_terms,))
+    keep = coeffs != 0.0
+    out = [np.empty(force.size) for _ in range(3)]
+    status, last, time, amplitude = _equation_rk4(
+        mass, float(c), float(k), *_active_code(code, keep), np.ascontiguousarray(coeffs[keep]),
+        r, force, p_in, v_in, dt, substeps, bound, *out)
+    if status != _OK:
+        p, v = p_in[last].copy(), v_in[last].copy()
+        p[r], v[r] = out[0][last], out[1][last]
+        contributions = np.abs(coeffs * _terms_at(code, p, v))
+        raise _divergence(f"equation of mode {mode}", time, amplitude, contributions, names)
+    return ModalResponse(*out)
+
+
+def simulate_equations_batch(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode,
+                             coeffs: ArrayLike, mode: int, force: ArrayLike,
+                             p_inputs: ArrayLike, v_inputs: ArrayLike, dt: float,
+                             substeps: int = 4, bound: float = 1e6) -> BatchResponse:
+    """:func:`simulate_equation` for many candidate models of one equation, in parallel.
+
+    Each model has its own ``c``, ``k`` and term coefficients (zeros for terms it lacks, which
+    cost nothing); diverged models are flagged, not raised, so that a ranking by simulation
+    error can put them last.
+
+    Parameters
+    ----------
+    mass : float
+        Modal mass (kg), common to all models.
+    c, k : float or array_like, shape (n_models,)
+        Damping (N s/m) and stiffness (N/m) of each model.
+    code : TermCode
+        The candidate terms, from :func:`nlrdm.library.encode`.
+    coeffs : array_like, shape (n_models, n_terms)
+    mode, force, p_inputs, v_inputs, dt, substeps, bound
+        As :func:`simulate_equation`.
+
+    Returns
+    -------
+    BatchResponse
+    """
+    force, p_in, v_in, r = _equation_inputs(force, p_inputs, v_inputs, mode, dt, substeps)
+    mass = float(_positive(np.array([mass], dtype=float), "mass")[0])
+    coeffs = np.atleast_2d(np.asarray(coeffs, dtype=float))
+    coeffs = _coefficients(coeffs, code, (coeffs.shape[0], code.n_terms))
+    n_models = coeffs.shape[0]
+    c, k = (np.broadcast_to(np.asarray(x, dtype=float), (n_models,)).copy() for x in (c, k))
+    codes = [_active_code(code, row != 0.0) for row in coeffs]
+    factor_offset = np.concatenate([[0], np.cumsum([len(cd[0]) for cd in codes])])
+    term_offset = np.concatenate([[0], np.cumsum([len(cd[4]) - 1 for cd in codes])])
+    flat = [np.concatenate([cd[i] for cd in codes]) for i in range(5)]
+    p_out = np.empty((n_models, force.size))
+    diverged = np.zeros(n_models, dtype=bool)
+    diverged_time = np.full(n_models, np.inf)
+    _equation_batch(mass, c, k, *flat, factor_offset.astype(np.int64),
+                    term_offset.astype(np.int64), coeffs[coeffs != 0.0], r, force, p_in, v_in,
+                    dt, substeps, bound, p_out, diverged, diverged_time)
+    return BatchResponse(p_out, diverged, diverged_time)
+
+
+# --- checks and reports ------------------------------------------------------------------------
+
+
+def _float_array(x: ArrayLike, ndim: int, name: str) -> np.ndarray:
+    x = np.ascontiguousarray(x, dtype=float)
+    if x.ndim != ndim or x.shape[0] < 2 or not np.all(np.isfinite(x)):
+        raise OptionError(f"{name} must be a finite {ndim}-D array of 2+ samples, got {x.shape}")
+    return x
+
+
+def _vector(x: ArrayLike, n: int, name: str) -> np.ndarray:
+    x = np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
+    if not np.all(np.isfinite(x)):
+        raise OptionError(f"{name} must be finite, got {x}")
+    return x
+
+
+def _positive(x: np.ndarray, name: str) -> np.ndarray:
+    if not np.all(x > 0.0):
+        raise OptionError(f"{name} must be positive, got {x}")
+    return x
+
+
+def _coefficients(coeffs: ArrayLike, code: TermCode, shape: tuple[int, ...]) -> np.ndarray:
+    coeffs = np.ascontiguousarray(coeffs, dtype=float)
+    if coeffs.shape != shape or not np.all(np.isfinite(coeffs)):
+        raise OptionError(f"coeffs must be finite with shape {shape} for {code.n_terms} terms, "
+                          f"got {coeffs.shape}")
+    return coeffs
+
+
+def _equation_inputs(force: ArrayLike, p_inputs: ArrayLike, v_inputs: ArrayLike, mode: int,
+                     dt: float, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    _substep(dt, substeps)
+    force = _float_array(force, 1, "force")
+    p_in, v_in = _float_array(p_inputs, 2, "p_inputs"), _float_array(v_inputs, 2, "v_inputs")
+    if p_in.shape != v_in.shape or p_in.shape[0] != force.size:
+        raise OptionError(f"p_inputs and v_inputs must be ({force.size}, R), got {p_in.shape}, "
+                          f"{v_in.shape}")
+    if not 1 <= mode <= p_in.shape[1]:
+        raise OptionError(f"mode {mode} is not among modes 1..{p_in.shape[1]}")
+    return force, p_in, v_in, mode - 1
+
+
+def _terms_at(code: TermCode, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    theta = np.empty(code.n_terms)
+    term_values(code.kind, code.state, code.power, code.param, code.start,
+                np.ascontiguousarray(p, dtype=float), np.ascontiguousarray(v, dtype=float), theta)
+    return theta
+
+
+def _divergence(what: str, time: float, amplitude: float, contributions: np.ndarray,
+                names: Sequence[str] | None) -> IntegrationError:
+    """The error for a divergence, naming the (up to three) largest ``|A_j term_j|``."""
+    labels = list(names) if names is not None else [f"term {j}" for j in range(contributions.size)]
+    order = [j for j in np.argsort(-contributions)[:3] if contributions[j] > 0.0]
+    terms = tuple(labels[j] for j in order)
+    return IntegrationError(f"simulation of the {what} diverged at t = {time:.6g} s (amplitude "
+                            f"{amplitude:.3g}); largest terms: {', '.join(terms) or 'none'}",
+                            time=time, amplitude=amplitude, terms=terms)
