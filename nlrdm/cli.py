@@ -1,0 +1,175 @@
+"""The command line: ``nlrdm modal``, ``nlrdm identify``, ``nlrdm diagnose`` (DESIGN.md).
+
+``--json`` prints one JSON object on standard output and nothing else there. A user's mistake is
+reported on standard error in one line with a non-zero exit, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from nlrdm.errors import NlrdmError, OptionError
+from nlrdm.io import ModalRecord, check_decayed, guard_output, read_record, write_json
+from nlrdm.library import EFFECTS, LIBRARIES
+
+EXIT_USER_ERROR = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors, like every other error of the command line."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise OptionError(message)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="nlrdm", description="Nonlinear Resonant Decay Method")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    modal = commands.add_parser("modal", help="linear modal model from burst-random records")
+    modal.add_argument("records", nargs="+", help="physical burst-random records (.npz)")
+    modal.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band (Hz)")
+    modal.add_argument("--modes", type=int, help="number of modes to keep")
+    modal.add_argument("--out", help="save the modal model (JSON) here")
+    modal.add_argument("--json", action="store_true", help="print the model as JSON")
+
+    identify = commands.add_parser("identify", help="nonlinear modal equation of one mode")
+    identify.add_argument("record", help="modal record, or physical record with --modal")
+    identify.add_argument("--modal", help="modal model (JSON from nlrdm modal) for a physical record")
+    identify.add_argument("--mode", type=int, help="appropriated mode (1-based)")
+    identify.add_argument("--library", default="cubic", choices=sorted(LIBRARIES))
+    identify.add_argument("--add", action="append", default=[], metavar="EFFECT",
+                          choices=sorted(EFFECTS), help="add an effect's terms to the library")
+    identify.add_argument("--modes", type=_mode_list, help="retained nonlinear modes, e.g. 1,2,3")
+    identify.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
+                          help="integration band (Hz)")
+    identify.add_argument("--seed", type=int, default=0, help="seed of the random half split")
+    identify.add_argument("--out", help="save the identified equation (JSON) here")
+    identify.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    diagnose = commands.add_parser("diagnose", help="where a model fails and what it misses")
+    diagnose.add_argument("record", help="modal record, or physical record with --modal")
+    diagnose.add_argument("--model", required=True, help="identified equation (JSON)")
+    diagnose.add_argument("--modal", help="modal model (JSON) for a physical record")
+    diagnose.add_argument("--seed", type=int, help="seed of the split (default: the model's)")
+    diagnose.add_argument("--plots", help="write diagnostic figures into this folder")
+    diagnose.add_argument("--json", action="store_true", help="print the diagnosis as JSON")
+    return parser
+
+
+def _mode_list(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a list of mode numbers: {text!r}") from None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    try:
+        args = _parser().parse_args(argv)
+        return {"modal": _modal, "identify": _identify, "diagnose": _diagnose}[args.command](args)
+    except NlrdmError as error:
+        print(f"nlrdm: error: {error}", file=sys.stderr)
+        return EXIT_USER_ERROR
+
+
+def _print(args: argparse.Namespace, payload: dict, text: str) -> None:
+    """JSON alone on stdout with --json, else readable text."""
+    print(json.dumps(payload, indent=2, default=_jsonable) if args.json else text)
+
+
+def _jsonable(value: object) -> object:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not serialisable: {type(value).__name__}")
+
+
+def _modal(args: argparse.Namespace) -> int:
+    from nlrdm.modal import estimate_modal_model
+
+    if args.out:
+        guard_output(args.out, args.records)
+    records = [read_record(path, kind="physical") for path in args.records]
+    model = estimate_modal_model(records, band_hz=tuple(args.band) if args.band else None,
+                                 n_modes=args.modes)
+    if args.out:
+        model.save(args.out)
+    _print(args, model.to_dict(), model.summary())
+    return 0
+
+
+def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
+    """A modal record from the file, transforming a physical one with the modal model."""
+    from nlrdm.modal import ModalModel
+    from nlrdm.transform import to_modal
+
+    record = read_record(path)
+    warning = check_decayed(record)
+    if warning:
+        print(f"nlrdm: warning: {path}: {warning}", file=sys.stderr)
+    if isinstance(record, ModalRecord):
+        if mode is None:
+            return record
+        if not 1 <= mode <= record.mass.shape[0]:
+            raise OptionError(f"--mode {mode} is outside the record's modes 1..{record.mass.shape[0]}")
+        return ModalRecord(record.t, record.force, record.accel, record.mass, mode,
+                           record.disp, record.vel)
+    if modal_path is None:
+        raise OptionError(f"{path} is a physical record: give the modal model with --modal")
+    if mode is None:
+        raise OptionError(f"{path} is a physical record: say which mode was appropriated with --mode")
+    model = ModalModel.load(modal_path)
+    return to_modal(record, model.shapes, model.shapes_at_shakers, model.modal_mass, mode)
+
+
+def _identify(args: argparse.Namespace) -> int:
+    from nlrdm.identify import identify
+
+    inputs = [args.record] + ([args.modal] if args.modal else [])
+    if args.out:
+        guard_output(args.out, inputs)
+    record = _modal_record(args.record, args.modal, args.mode)
+    result = identify(record, library=args.library, add=args.add, modes=args.modes,
+                      seed=args.seed, band_hz=tuple(args.band) if args.band else None)
+    payload = result.equation.to_dict()
+    payload["search"] = {
+        "best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
+                          for b in result.search.best_per_size],
+        "subsets": result.search.subsets, "seconds": result.search.seconds,
+        "rule": result.search.rule}
+    if args.out:
+        write_json(args.out, payload)
+    _print(args, payload, result.equation.text() + "\n" + _scores(result.equation.validation))
+    return 0
+
+
+def _scores(validation: dict) -> str:
+    return "  ".join(f"{key} = {value:.4g}" if isinstance(value, float) else f"{key} = {value}"
+                     for key, value in validation.items())
+
+
+def _diagnose(args: argparse.Namespace) -> int:
+    from nlrdm.diagnose import diagnose
+    from nlrdm.model import ModalEquation, load_json
+
+    inputs = [args.record, args.model] + ([args.modal] if args.modal else [])
+    if args.plots:
+        guard_output(args.plots, inputs)
+    equation = ModalEquation.from_dict(load_json(args.model))
+    record = _modal_record(args.record, args.modal, equation.mode)
+    seed = args.seed if args.seed is not None else int(equation.extra.get("seed", 0))
+    report = diagnose(record, equation, seed=seed, plots=args.plots)
+    _print(args, report.to_dict(), report.summary())
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,278 @@
+"""The nonlinear stage of NL-RDM for one appropriated mode, one step a line (paper sections II, VIII).
+
+modal record → frequency-domain integration → fit window → candidate library → regression of
+Eq. 10 on a random half split → exhaustive structure search → modal equation → simulation error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from nlrdm.errors import IntegrationError, OptionError
+from nlrdm.io import ModalRecord
+from nlrdm.library import (
+    Term,
+    build_library,
+    candidate_parameters,
+    effect,
+    effect_of,
+    encode,
+    evaluate,
+    library_effects,
+    parse_term,
+)
+from nlrdm.model import ModalEquation
+from nlrdm.regression import RegressionProblem, Selection, nmse, split_half
+from nlrdm.search import SearchResult, branch_and_bound_search, exhaustive_search
+from nlrdm.simulate import simulate_equation
+from nlrdm.transform import band_limit, integrate_fd, response_window
+
+#: Above this many candidates the exact search switches from enumeration to branch and bound.
+MAX_EXHAUSTIVE = 20
+
+
+@dataclass(frozen=True)
+class ModalStates:
+    """Band-limited modal displacements and velocities of a record, and the fit window.
+
+    Parameters
+    ----------
+    p, v : ndarray, shape (N, R)
+        Modal displacements (m) and velocities (m/s), band-limited to ``band_hz``.
+    window : ndarray of bool, shape (N,)
+        Samples from the end of the ramp-up to the end of the decay.
+    band_hz : (float, float)
+        Band of the integration, applied to every signal of Eq. 10.
+    """
+
+    p: np.ndarray
+    v: np.ndarray
+    window: np.ndarray
+    band_hz: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Identification:
+    """Everything the nonlinear stage produced for one mode.
+
+    Parameters
+    ----------
+    equation : ModalEquation
+        The identified equation, with its validation scores and validity range.
+    problem : RegressionProblem
+        The regression that every structure-selection method can be run on.
+    search : SearchResult
+        Best model per number of terms and the chosen one.
+    states : ModalStates
+        The modal responses the regression was built from.
+    simulated : ndarray, shape (N,) or None
+        Simulated modal displacement of the mode (band-limited), None if the model diverged.
+    """
+
+    equation: ModalEquation
+    problem: RegressionProblem
+    search: SearchResult
+    states: ModalStates
+    simulated: np.ndarray | None
+
+
+def default_band(record: ModalRecord) -> tuple[float, float]:
+    """Integration band: from 40 % of the mode's linear frequency to 4.5 times it (under Nyquist).
+
+    The lower edge removes the static and rigid-body content that accelerometers cannot integrate;
+    the upper edge keeps the third harmonic that cubic terms create.
+    """
+    r = record.mode - 1
+    freq = _dominant_frequency(record.accel[:, r], record.t[1] - record.t[0])
+    nyquist = 0.5 / (record.t[1] - record.t[0])
+    return (0.4 * freq, min(4.5 * freq, 0.8 * nyquist))
+
+
+def _dominant_frequency(a: np.ndarray, dt: float) -> float:
+    spectrum = np.abs(np.fft.rfft(a))
+    spectrum[0] = 0.0
+    return float(np.fft.rfftfreq(len(a), dt)[np.argmax(spectrum)])
+
+
+def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None,
+                 start: float | None = None) -> ModalStates:
+    """Modal velocities and displacements, and the part of the record to fit.
+
+    Parameters
+    ----------
+    record : ModalRecord
+    band_hz : (float, float), optional
+        Integration band (Hz); :func:`default_band` if omitted.
+    start : float, optional
+        First time fitted (s), the burst's t1; by default the time the response first reaches
+        half its peak (the ramp-up is left out, as in the paper).
+    """
+    band = band_hz or default_band(record)
+    dt = record.t[1] - record.t[0]
+    if record.disp is not None and record.vel is not None:
+        p, v = band_limit(record.disp, dt, band), band_limit(record.vel, dt, band)
+    else:
+        v, p = integrate_fd(record.accel, dt, band)
+    own = np.abs(p[:, record.mode - 1])
+    if start is None:
+        start = record.t[int(np.argmax(own >= 0.5 * own.max()))]
+    return ModalStates(p=p, v=v, window=response_window(own, record.t, start), band_hz=band)
+
+
+def responding_modes(states: ModalStates, mode: int, share: float = 0.05) -> tuple[int, ...]:
+    """Modes whose RMS displacement in the window is at least ``share`` of the appropriated mode's.
+
+    The paper chose its candidate modes from the modal responses under appropriation; this is that
+    choice made repeatable.
+    """
+    rms = np.sqrt(np.mean(states.p[states.window] ** 2, axis=0))
+    return tuple(int(j + 1) for j in np.flatnonzero(rms >= share * rms[mode - 1]))
+
+
+def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence[Term],
+                       seed: int) -> RegressionProblem:
+    """Eq. 10 as a regression on the window's samples, split at random in halves.
+
+    Target ``f_r - m_r a_r`` and candidate columns are band-limited with the integration's band,
+    so that both sides of the equation lost the same content.
+    """
+    r = record.mode - 1
+    dt = record.t[1] - record.t[0]
+    rows = np.flatnonzero(states.window)
+    target = band_limit(record.force[:, r] - record.mass[r] * record.accel[:, r], dt, states.band_hz)
+    theta = band_limit(evaluate(terms, states.p, states.v), dt, states.band_hz) if terms else \
+        np.zeros((len(target), 0))
+    train, valid = split_half(len(rows), seed)
+    return RegressionProblem(
+        theta=theta[rows], y=target[rows],
+        forced=np.column_stack([states.v[rows, r], states.p[rows, r]]),
+        names=tuple(t.name for t in terms), forced_names=("c", "k"), train=train, valid=valid)
+
+
+def candidate_terms(record: ModalRecord, states: ModalStates, library: str, add: Sequence[str],
+                    modes: Sequence[int], seed: int,
+                    params: Mapping[str, float] | None = None) -> list[Term]:
+    """The library's terms plus the added effects', free parameters estimated on the data.
+
+    A free parameter (friction smoothing, freeplay gap) is chosen among
+    :func:`~nlrdm.library.candidate_parameters` by the validation NMSE of the full library.
+    """
+    effects = list(library_effects(library)) + [e for e in add if e not in library_effects(library)]
+    chosen = dict(params or {})
+    for name in effects:
+        if effect(name).parameter and name not in chosen:
+            chosen[name] = _best_parameter(record, states, effects, modes, name, chosen, seed)
+    return build_library(effects, modes, record.mode, chosen)
+
+
+def _best_parameter(record: ModalRecord, states: ModalStates, effects: Sequence[str],
+                    modes: Sequence[int], name: str, known: Mapping[str, float], seed: int) -> float:
+    r = record.mode - 1
+    others = [e for e in effects if not effect(e).parameter or e in known]
+    scores = {}
+    for value in candidate_parameters(name, states.p[states.window, r], states.v[states.window, r]):
+        terms = build_library(others + [name], modes, record.mode, {**known, name: value})
+        problem = regression_problem(record, states, terms, seed)
+        columns = list(range(problem.n_candidates))
+        scores[float(value)] = problem.score(columns, problem.fit(columns))
+    return min(scores, key=scores.get)
+
+
+def search(problem: RegressionProblem) -> SearchResult:
+    """The exact structure search: enumeration, or branch and bound for large libraries."""
+    if problem.n_candidates <= MAX_EXHAUSTIVE:
+        return exhaustive_search(problem)
+    return branch_and_bound_search(problem, max_size=8)
+
+
+def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (),
+             modes: Sequence[int] | None = None, seed: int = 0,
+             band_hz: tuple[float, float] | None = None, start: float | None = None,
+             params: Mapping[str, float] | None = None) -> Identification:
+    """Identify the nonlinear modal equation of the appropriated mode of a record.
+
+    Parameters
+    ----------
+    record : ModalRecord
+        Modal forces and accelerations of an appropriated burst test; ``record.mode`` is the
+        appropriated mode.
+    library : str
+        Named candidate library (``"cubic"``: Eq. 14, or ``"quadratic+cubic"``).
+    add : sequence of str
+        Effects added to the library (``--add EFFECT``).
+    modes : sequence of int, optional
+        Retained nonlinear modes; by default those responding (:func:`responding_modes`).
+    seed : int
+        Seed of the random half split.
+    band_hz, start : optional
+        Integration band (Hz) and first fitted time (s); see :func:`modal_states`.
+    params : mapping, optional
+        Free parameters of effects, fixed instead of estimated.
+    """
+    for name in add:
+        effect(name)
+    states = modal_states(record, band_hz, start)
+    modes = tuple(sorted(set(modes))) if modes else responding_modes(states, record.mode)
+    if record.mode not in modes:
+        raise OptionError(f"the retained modes {modes} must include the appropriated mode {record.mode}")
+    terms = candidate_terms(record, states, library, add, modes, seed, params)
+    problem = regression_problem(record, states, terms, seed)
+    result = search(problem)
+    simulated, validation = simulation_scores(record, states, problem, result.selection)
+    equation = ModalEquation(
+        mode=record.mode, mass=float(record.mass[record.mode - 1]),
+        c=result.selection.forced["c"], k=result.selection.forced["k"],
+        terms=dict(result.selection.coefficients),
+        effects=tuple(dict.fromkeys(effect_of(t, record.mode) for t in terms
+                                    if t.name in result.selection.coefficients)),
+        library=problem.names,
+        validation={"nmse_equation": result.selection.nmse_valid, **validation},
+        validity=validity_range(states, terms, modes),
+        extra={"band_hz": list(states.band_hz), "seed": seed, "modes": list(modes)})
+    return Identification(equation, problem, result, states, simulated)
+
+
+def simulation_scores(record: ModalRecord, states: ModalStates, problem: RegressionProblem,
+                      selection: Selection) -> tuple[np.ndarray | None, dict]:
+    """Simulation error of a selected model on the held-out half of the fitted instants.
+
+    The equation is integrated over the whole record with the other modes' measured responses as
+    inputs; the result is band-limited like the measurement and compared on the validation rows.
+    Also the paper's MSE, ``mean(((p - p~) / p)^2)``, as written: it divides by ``p``, so it is
+    dominated by the instants near zero crossings and is reported, never used to rank.
+    """
+    r = record.mode - 1
+    dt = record.t[1] - record.t[0]
+    names = list(selection.terms)
+    try:
+        response = simulate_equation(
+            record.mass[r], selection.forced["c"], selection.forced["k"],
+            encode([parse_term(n) for n in names]),
+            np.array([selection.coefficients[n] for n in names]), record.mode,
+            record.force[:, r], states.p, states.v, dt, names=names)
+    except IntegrationError as diverged:
+        return None, {"nmse_simulation": None, "mse_paper": None,
+                      "unstable": {"time": diverged.time, "amplitude": diverged.amplitude,
+                                   "terms": list(diverged.terms)}}
+    simulated = band_limit(response.p, dt, states.band_hz)
+    rows = np.flatnonzero(states.window)[problem.valid]
+    measured = states.p[rows, r]
+    nonzero = measured != 0.0
+    paper = float(np.mean(((measured[nonzero] - simulated[rows][nonzero]) / measured[nonzero]) ** 2))
+    return simulated, {"nmse_simulation": nmse(measured, simulated[rows]), "mse_paper": paper}
+
+
+def validity_range(states: ModalStates, terms: Sequence[Term], modes: Sequence[int]) -> dict:
+    """Amplitude range of each modal state in the fitted window (the model's validity range)."""
+    velocity = any(f.kind not in ("p", "absp", "gap") for t in terms for f in t.factors)
+    ranges = {}
+    for m in modes:
+        p = states.p[states.window, m - 1]
+        ranges[f"p{m}"] = [float(p.min()), float(p.max())]
+        if velocity:
+            v = states.v[states.window, m - 1]
+            ranges[f"v{m}"] = [float(v.min()), float(v.max())]
+    return ranges

@@ -1,0 +1,245 @@
+"""Identified modal equations and the extended modal model (Eq. 15), its direct-only submodel (Eq. 16).
+
+One :class:`ModalEquation` per mode::
+
+    m p_r'' + c p_r' + k p_r + sum_j A_j term_j(p, v) = f_r(t)
+
+Linear modes have no terms. The :class:`ExtendedModalModel` joins them, prints itself the way the
+paper writes Eq. 15, saves to JSON (DESIGN.md keys) and simulates under any modal forcing,
+raising :class:`~nlrdm.errors.IntegrationError` instead of returning NaN.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from nlrdm.errors import OptionError, RecordError
+from nlrdm.library import encode, parse_term
+from nlrdm.simulate import ModalResponse, simulate_modal
+
+
+@dataclass(frozen=True)
+class ModalEquation:
+    """One modal equation of motion, identified or linear.
+
+    Parameters
+    ----------
+    mode : int
+        Mode number r (from 1).
+    mass, c, k : float
+        Modal mass (kg), damping (N s/m) and stiffness (N/m) of Eq. 4.
+    terms : dict of str to float
+        Nonlinear terms and their coefficients, left-hand-side sign (Eq. 15).
+    effects : tuple of str
+        Physical effects the terms stand for.
+    library : tuple of str
+        Candidate terms that were searched (empty for a linear mode).
+    validation : dict
+        ``nmse_equation``, ``nmse_simulation`` (%) and ``mse_paper`` on the held-out half.
+    validity : dict
+        Amplitude range of the data each state was identified from: ``{"p1": [lo, hi], ...}``.
+    extra : dict
+        Anything else recorded with the model (search summary, band, seed ...).
+    """
+
+    mode: int
+    mass: float
+    c: float
+    k: float
+    terms: dict[str, float] = field(default_factory=dict)
+    effects: tuple[str, ...] = ()
+    library: tuple[str, ...] = ()
+    validation: dict = field(default_factory=dict)
+    validity: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.mass > 0.0:
+            raise OptionError(f"mode {self.mode}: modal mass must be positive, got {self.mass}")
+        for name in self.terms:
+            parse_term(name)
+
+    @classmethod
+    def linear(cls, mode: int, frequency_hz: float, damping_ratio: float,
+               mass: float) -> ModalEquation:
+        """The linear equation of a mode from its modal parameters (Table 1)."""
+        omega = 2.0 * np.pi * frequency_hz
+        return cls(mode=mode, mass=mass, c=2.0 * damping_ratio * omega * mass, k=omega**2 * mass)
+
+    @property
+    def frequency_hz(self) -> float:
+        """Undamped natural frequency of the underlying linear equation (Hz)."""
+        return float(np.sqrt(self.k / self.mass) / (2.0 * np.pi))
+
+    @property
+    def damping_ratio(self) -> float:
+        """Viscous damping ratio of the underlying linear equation."""
+        return float(self.c / (2.0 * np.sqrt(self.k * self.mass)))
+
+    def direct_only(self) -> ModalEquation:
+        """The equation with only its direct terms (those of ``p_r``, ``v_r`` alone): Eq. 16."""
+        direct = {name: a for name, a in self.terms.items()
+                  if parse_term(name).modes == (self.mode,)}
+        return replace(self, terms=direct)
+
+    def to_dict(self) -> dict:
+        """JSON form (DESIGN.md: ``mode, mass, c, k, terms, effects, library, validation, validity``)."""
+        return {"mode": self.mode, "mass": self.mass, "c": self.c, "k": self.k,
+                "terms": dict(self.terms), "effects": list(self.effects),
+                "library": list(self.library), "validation": dict(self.validation),
+                "validity": dict(self.validity), **self.extra}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ModalEquation:
+        """Inverse of :meth:`to_dict`; RecordError names a missing key."""
+        try:
+            known = {"mode", "mass", "c", "k", "terms", "effects", "library", "validation", "validity"}
+            return cls(mode=int(data["mode"]), mass=float(data["mass"]), c=float(data["c"]),
+                       k=float(data["k"]),
+                       terms={str(n): float(a) for n, a in data.get("terms", {}).items()},
+                       effects=tuple(data.get("effects", ())),
+                       library=tuple(data.get("library", ())),
+                       validation=dict(data.get("validation", {})),
+                       validity=dict(data.get("validity", {})),
+                       extra={key: data[key] for key in data if key not in known})
+        except KeyError as missing:
+            raise RecordError(f"modal equation lacks the key {missing}") from None
+        except (TypeError, ValueError, AttributeError) as bad:
+            raise RecordError(f"modal equation has a malformed value: {bad}") from None
+
+    def text(self, digits: int = 3) -> str:
+        """The equation as the paper writes it, e.g. ``2.00 p1'' + 1.92 p1' + ... = f1(t)``."""
+        r = self.mode
+        parts = [f"{self.mass:.2f} p{r}''", f"{_num(self.c, digits)} p{r}'",
+                 f"{_num(self.k, digits)} p{r}"]
+        parts += [f"{_num(a, digits)} {name}" for name, a in self.terms.items()]
+        body = parts[0]
+        for part in parts[1:]:
+            body += f" - {part[1:]}" if part.startswith("-") else f" + {part}"
+        return f"{body} = f{r}(t)"
+
+
+def _num(value: float, digits: int) -> str:
+    """A coefficient like the paper: 1.92, 1.64e+04, -9.49e+07."""
+    if value != 0.0 and not 1e-2 <= abs(value) < 1e3:
+        return f"{value:.{digits - 1}e}"
+    return f"{value:.{digits - 1}f}"
+
+
+@dataclass(frozen=True)
+class ExtendedModalModel:
+    """Linear and identified nonlinear modal equations of a structure (Eq. 15).
+
+    Parameters
+    ----------
+    equations : tuple of ModalEquation
+        One per retained mode, modes 1..R in order.
+    """
+
+    equations: tuple[ModalEquation, ...]
+
+    def __post_init__(self) -> None:
+        modes = [eq.mode for eq in self.equations]
+        if modes != list(range(1, len(modes) + 1)):
+            raise OptionError(f"an extended modal model needs modes 1..R in order, got {modes}")
+
+    @property
+    def n_modes(self) -> int:
+        """Number of retained modes R."""
+        return len(self.equations)
+
+    def direct_only(self) -> ExtendedModalModel:
+        """The submodel with only direct nonlinear terms (Eq. 16)."""
+        return ExtendedModalModel(tuple(eq.direct_only() for eq in self.equations))
+
+    def with_equation(self, equation: ModalEquation) -> ExtendedModalModel:
+        """The model with one mode's equation replaced (e.g. by a freshly identified one)."""
+        if not 1 <= equation.mode <= self.n_modes:
+            raise OptionError(f"mode {equation.mode} is outside 1..{self.n_modes}")
+        equations = list(self.equations)
+        equations[equation.mode - 1] = equation
+        return ExtendedModalModel(tuple(equations))
+
+    def term_names(self) -> list[str]:
+        """Every nonlinear term used by any equation, in first-use order."""
+        names: list[str] = []
+        for eq in self.equations:
+            names += [n for n in eq.terms if n not in names]
+        return names
+
+    def coefficient_matrix(self) -> np.ndarray:
+        """Coefficients ``A`` of shape (R, n_terms) on :meth:`term_names`."""
+        names = self.term_names()
+        matrix = np.zeros((self.n_modes, len(names)))
+        for eq in self.equations:
+            for name, a in eq.terms.items():
+                matrix[eq.mode - 1, names.index(name)] = a
+        return matrix
+
+    def simulate(self, force: np.ndarray, dt: float, p0: np.ndarray | None = None,
+                 v0: np.ndarray | None = None, substeps: int = 4) -> ModalResponse:
+        """Integrate the coupled model under modal forces.
+
+        Parameters
+        ----------
+        force : ndarray, shape (N, R)
+            Modal forces (N) at the output instants.
+        dt : float
+            Output sampling interval (s).
+        p0, v0 : ndarray, shape (R,), optional
+            Initial modal displacements (m) and velocities (m/s); zero by default.
+        substeps : int
+            Fixed RK4 steps per output sample.
+
+        Raises
+        ------
+        IntegrationError
+            When the response diverges (time, amplitude and the driving terms in the message).
+        """
+        if force.ndim != 2 or force.shape[1] != self.n_modes:
+            raise OptionError(f"modal force must have shape (N, {self.n_modes}), got {force.shape}")
+        names = self.term_names()
+        return simulate_modal(
+            np.array([eq.mass for eq in self.equations]), np.array([eq.c for eq in self.equations]),
+            np.array([eq.k for eq in self.equations]), encode([parse_term(n) for n in names]),
+            self.coefficient_matrix(), force, dt, p0=p0, v0=v0, substeps=substeps, names=names)
+
+    def text(self) -> str:
+        """All equations, one a line, as Eq. 15 is printed."""
+        return "\n".join(eq.text() for eq in self.equations)
+
+    def to_dict(self) -> dict:
+        """JSON form: ``{"equations": [ModalEquation.to_dict(), ...]}``."""
+        return {"equations": [eq.to_dict() for eq in self.equations]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ExtendedModalModel:
+        """Inverse of :meth:`to_dict`."""
+        if not isinstance(data, dict) or "equations" not in data:
+            raise RecordError("an extended modal model needs the key 'equations'")
+        return cls(tuple(ModalEquation.from_dict(eq) for eq in data["equations"]))
+
+    def save(self, path: str | Path) -> None:
+        """Write the model as JSON, atomically."""
+        from nlrdm.io import write_json
+
+        write_json(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path: str | Path) -> ExtendedModalModel:
+        """Read a model written by :meth:`save`."""
+        return cls.from_dict(load_json(path))
+
+
+def load_json(path: str | Path) -> dict:
+    """Read a JSON file; RecordError for a missing or malformed file."""
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise RecordError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as bad:
+        raise RecordError(f"{path}: not a JSON file ({bad.__class__.__name__})") from None

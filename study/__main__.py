@@ -1,0 +1,81 @@
+"""``python -m study {rig, run, sweep, bench}``: the virtual rigs, the comparison study, speed."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from nlrdm.errors import NlrdmError, OptionError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise OptionError(message)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m study", description="nlrdm comparison study")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    rig = commands.add_parser("rig", help="the virtual wing rig's first five flexible modes")
+    rig.add_argument("--json", action="store_true")
+    run = commands.add_parser("run", help="the comparison study and its report")
+    run.add_argument("--quick", action="store_true", help="reduced study for CI (< 2 min)")
+    run.add_argument("--out", default="reports", help="report folder (default: reports)")
+    sweep = commands.add_parser("sweep", help="parameter sweeps")
+    from study.sweep import add_arguments
+
+    add_arguments(sweep)
+    bench = commands.add_parser("bench", help="speed, measured side by side")
+    bench.add_argument("--json", action="store_true")
+    bench.add_argument("--quick", action="store_true", help="smaller sizes")
+    return parser
+
+
+def _rig(args: argparse.Namespace) -> None:
+    from study.rigs import rig_summary
+
+    summary = rig_summary()
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return
+    for number, mode in enumerate(summary["modes"], start=1):
+        print(f"mode {number}: {mode['frequency_hz']:8.2f} Hz  zeta {100 * mode['damping_ratio']:.2f} %"
+              f"  m {mode['modal_mass']:.2f} kg  {'sym ' if mode['symmetric'] else 'anti'}"
+              f"  store {100 * mode['store_participation']:.1f} %")
+
+
+def _run(args: argparse.Namespace) -> None:
+    from study.report import write_report
+
+    path = write_report(args.out, quick=args.quick)
+    print(f"report written to {path}")
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    from study.sweep import main
+
+    main(args)
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from study.bench import print_bench, run_bench
+
+    result = run_bench(quick=args.quick)
+    print(json.dumps(result, indent=2) if args.json else print_bench(result))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run a study command; returns the exit status."""
+    try:
+        args = _parser().parse_args(argv)
+        {"rig": _rig, "run": _run, "sweep": _sweep, "bench": _bench}[args.command](args)
+    except NlrdmError as error:
+        print(f"study: error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
