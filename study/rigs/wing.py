@@ -1,0 +1,617 @@
+"""The virtual wing/store/pylon rig: a physical finite-element model of the paper's test structure.
+
+A free-free aluminium plate (Euler-Bernoulli beam along the span, DOFs ``w`` and ``theta = dw/dy``
+at each node) hangs on soft bungees (vertical springs at two span stations, one lateral spring),
+so heave, roll and sway are rigid-body modes near 20 % of mode 1. Two stores hang at depth ``h``
+under the wing on pylons. Each store swings laterally (spanwise) about its pylon root by an angle
+``psi``; the wing's own spanwise (sway) translation ``u0`` is one more DOF. The pylon spring acts on
+the store's lateral deflection relative to the wing,
+
+    d_s = h * (psi_s - theta(y_s)),
+
+with the paper's measured characteristic (Eq. 11 store 1, Eq. 12 store 2)
+``g(d) = c0 + c1 d + c2 d^2 + c3 d^3`` (N, m). When the wing bends, its slope rotates the pylon
+root and the store lags behind: that is how the vertical shakers exercise the lateral pylons.
+
+The constant ``c0`` preloads the pylons, so the structure rests at a static equilibrium ``x_eq``
+with pylon deflections ``d0``. Everything linear here (modes, damping, modal truth) is the
+linearisation about ``x_eq``; about it the pylon force is ``g(d0) + g1 e + g2 e^2 + c3 e^3`` with
+``e = d - d0``, ``g1 = c1 + 2 c2 d0 + 3 c3 d0^2`` and ``g2 = c2 + 3 c3 d0``.
+
+Sensors (9): seven vertical accelerometers on the centreline and one lateral accelerometer at each
+store's centre of mass (Fig. 4). Shakers (2): vertical, on the centreline at symmetric stations,
+each collocated with a vertical accelerometer. Shaker 1 and store 1 are on the negative-span side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from itertools import combinations_with_replacement
+from math import factorial
+
+import numpy as np
+from scipy.linalg import eigh
+
+from nlrdm.errors import OptionError
+from nlrdm.io import PhysicalRecord
+from nlrdm.library import Factor, Term
+from nlrdm.simulate import PhysicalResponse, Springs, integrate_physical
+
+TABLE1_FREQ_HZ = (14.45, 17.42, 31.96, 76.47, 131.80)
+TABLE1_ZETA = (0.0050, 0.0049, 0.0061, 0.0033, 0.0031)
+TABLE1_MODAL_MASS = (2.00, 2.36, 1.51, 0.94, 1.03)
+PYLON_COEFFS = ((-0.01, 7.70e3, 3.39e5, 3.28e8),   # Eq. 11, store 1: (c0, c1, c2, c3) in N, m
+                (0.48, 7.39e3, 4.87e5, 3.65e8))    # Eq. 12, store 2
+N_RIGID = 3  # heave, roll, sway
+
+
+@dataclass(frozen=True)
+class WingDesign:
+    """Design parameters of the wing rig (SI units). Defaults are the tuned embedded design.
+
+    Lengths along the span ``y`` are measured from mid-span; ``store_y``, ``shaker_y``,
+    ``bungee_y`` are the positive stations of symmetric pairs (the negative one is side 1).
+    """
+
+    span: float = 1.04
+    chord: float = 0.25
+    thickness: float = 0.006
+    youngs_modulus: float = 70e9
+    density: float = 2700.0
+    n_elements: int = 16
+    store_y: float = 0.312
+    store_mass: float = 0.58
+    store_inertia: float = 0.00424   # about the store's centre of mass, kg m^2
+    pylon_depth: float = 0.154
+    bungee_y: float = 0.344
+    bungee_stiffness: float = 812.0   # each vertical bungee, N/m
+    sway_stiffness: float = 1750.0    # lateral bungee on the wing, N/m
+    sensor_y: tuple[float, ...] = (-0.52, -0.364, -0.208, 0.0, 0.208, 0.364, 0.52)
+    shaker_y: float = 0.364
+    pylon_coeffs: tuple[tuple[float, float, float, float], ...] = PYLON_COEFFS
+    zeta_flexible: tuple[float, ...] = TABLE1_ZETA
+    zeta_rigid: float = 0.02
+    zeta_higher: float = 0.01
+    store_zeta: tuple[float, float] = (0.012, 0.008)  # store/pylon alone (Fig. 8: 1 above 2)
+    fs: float = 1024.0
+
+
+@dataclass(frozen=True)
+class Structure:
+    """Matrices of the wing rig before damping.
+
+    Attributes
+    ----------
+    M, K : numpy.ndarray, shape (n_dof, n_dof)
+        Mass (kg) and structural stiffness (N/m) without the pylon springs.
+    pylon_direction : numpy.ndarray, shape (2, n_dof)
+        ``d = pylon_direction @ x`` is each pylon's lateral deflection (m).
+    sensors : numpy.ndarray, shape (9, n_dof)
+        Observation matrix: sensor motion = ``sensors @ x``.
+    shaker_forcing : numpy.ndarray, shape (n_dof, 2)
+        Generalised force of unit shaker forces: ``F_dof = shaker_forcing @ F``.
+    shaker_sensor : numpy.ndarray, shape (2,)
+        0-based sensor collocated with each shaker.
+    """
+
+    M: np.ndarray
+    K: np.ndarray
+    pylon_direction: np.ndarray
+    sensors: np.ndarray
+    shaker_forcing: np.ndarray
+    shaker_sensor: np.ndarray
+
+
+@dataclass(frozen=True)
+class RigModes:
+    """Linear modes of a rig, scaled to unit maximum over the sensors.
+
+    Each shape has unit maximum absolute value over the 9 sensors and is positive at the sensor
+    collocated with shaker 1; ``modal_mass = phi.T @ M @ phi`` with that scaling.
+
+    Attributes
+    ----------
+    freq_hz, zeta, modal_mass : numpy.ndarray, shape (n,)
+        Undamped natural frequency (Hz), modal damping ratio, modal mass (kg).
+    shapes : numpy.ndarray, shape (9, n)
+        Shapes at the sensors.
+    shapes_at_shakers : numpy.ndarray, shape (2, n)
+        Shapes at the shaker stations (the generalised-force weights ``f = phi_s.T @ F``).
+    symmetric : numpy.ndarray of bool, shape (n,)
+        Vertical centreline motion mirrors about mid-span.
+    store_participation : numpy.ndarray, shape (n,)
+        Share of the mode's strain energy stored in the two pylon springs (0..1).
+    full_shapes : numpy.ndarray, shape (n_dof, n)
+        Shapes on every DOF (same scaling); empty (0, n) for a modal-only rig.
+    """
+
+    freq_hz: np.ndarray
+    zeta: np.ndarray
+    modal_mass: np.ndarray
+    shapes: np.ndarray
+    shapes_at_shakers: np.ndarray
+    symmetric: np.ndarray
+    store_participation: np.ndarray
+    full_shapes: np.ndarray
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Undamped natural frequencies (rad/s), shape (n,)."""
+        return 2.0 * np.pi * self.freq_hz
+
+    @property
+    def modal_stiffness(self) -> np.ndarray:
+        """``k_r = m_r omega_r^2`` (N/m), shape (n,)."""
+        return self.modal_mass * self.omega**2
+
+    @property
+    def modal_damping(self) -> np.ndarray:
+        """``c_r = 2 zeta_r omega_r m_r`` (N s/m), shape (n,)."""
+        return 2.0 * self.zeta * self.omega * self.modal_mass
+
+
+@dataclass(frozen=True)
+class ModalTruth:
+    """Exact modal equation of one mode: ``m a + c v + k p + sum(A * term) = f`` (Eq. 15 LHS)."""
+
+    mode: int
+    mass: float
+    c: float
+    k: float
+    terms: dict[str, float] = field(default_factory=dict)
+
+
+def _element_matrices(design: WingDesign) -> tuple[np.ndarray, np.ndarray, float]:
+    length = design.span / design.n_elements
+    area = design.chord * design.thickness
+    ei = design.youngs_modulus * design.chord * design.thickness**3 / 12.0
+    le = length
+    k = ei / le**3 * np.array(
+        [[12, 6 * le, -12, 6 * le], [6 * le, 4 * le**2, -6 * le, 2 * le**2],
+         [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
+    m = design.density * area * le / 420.0 * np.array(
+        [[156, 22 * le, 54, -13 * le], [22 * le, 4 * le**2, 13 * le, -3 * le**2],
+         [54, 13 * le, 156, -22 * le], [-13 * le, -3 * le**2, -22 * le, 4 * le**2]])
+    return k, m, le
+
+
+def n_beam_dofs(design: WingDesign) -> int:
+    """Number of beam DOFs (``w``, ``theta`` per node)."""
+    return 2 * (design.n_elements + 1)
+
+
+def _hermite_rows(design: WingDesign, y: float, n_dof: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows giving the wing's vertical displacement ``w(y)`` and slope ``theta(y)`` from ``x``."""
+    le = design.span / design.n_elements
+    s = (y + design.span / 2.0) / le
+    if not -1e-12 <= s <= design.n_elements + 1e-12:
+        raise OptionError(f"span station y={y} m lies outside the wing (span {design.span} m)")
+    e = min(int(s), design.n_elements - 1)
+    xi = s - e
+    w_row, t_row = np.zeros(n_dof), np.zeros(n_dof)
+    w_row[2 * e:2 * e + 4] = [1 - 3 * xi**2 + 2 * xi**3, le * (xi - 2 * xi**2 + xi**3),
+                              3 * xi**2 - 2 * xi**3, le * (-xi**2 + xi**3)]
+    t_row[2 * e:2 * e + 4] = [(-6 * xi + 6 * xi**2) / le, 1 - 4 * xi + 3 * xi**2,
+                              (6 * xi - 6 * xi**2) / le, -2 * xi + 3 * xi**2]
+    return w_row, t_row
+
+
+def assemble(design: WingDesign) -> Structure:
+    """Assemble mass, stiffness, pylon, sensor and shaker matrices.
+
+    DOF order: beam ``(w_i, theta_i)`` for nodes from ``y = -span/2`` to ``+span/2``, then the
+    wing's sway ``u0``, then the store swing angles ``psi_1``, ``psi_2``.
+    """
+    nb = n_beam_dofs(design)
+    n_dof = nb + 3
+    i_sway, i_psi = nb, (nb + 1, nb + 2)
+    k_e, m_e, _ = _element_matrices(design)
+    M, K = np.zeros((n_dof, n_dof)), np.zeros((n_dof, n_dof))
+    for e in range(design.n_elements):
+        sl = slice(2 * e, 2 * e + 4)
+        K[sl, sl] += k_e
+        M[sl, sl] += m_e
+    M[i_sway, i_sway] += design.density * design.span * design.chord * design.thickness
+    for y in (-design.bungee_y, design.bungee_y):
+        w_row, _ = _hermite_rows(design, y, n_dof)
+        K += design.bungee_stiffness * np.outer(w_row, w_row)
+    K[i_sway, i_sway] += design.sway_stiffness
+    h = design.pylon_depth
+    direction = np.zeros((2, n_dof))
+    lateral = np.zeros((2, n_dof))
+    for s, y in enumerate((-design.store_y, design.store_y)):
+        w_row, t_row = _hermite_rows(design, y, n_dof)
+        lateral[s, i_sway], lateral[s, i_psi[s]] = 1.0, h   # store centre of mass, spanwise
+        direction[s] = -h * t_row
+        direction[s, i_psi[s]] = h
+        M += design.store_mass * (np.outer(w_row, w_row) + np.outer(lateral[s], lateral[s]))
+        M[i_psi[s], i_psi[s]] += design.store_inertia
+    vertical = np.array([_hermite_rows(design, y, n_dof)[0] for y in design.sensor_y])
+    sensors = np.vstack([vertical, lateral])
+    shaker_sensor = np.array([_sensor_at(design, y) for y in (-design.shaker_y, design.shaker_y)])
+    shaker_forcing = vertical[shaker_sensor].T.copy()
+    return Structure(M, K, direction, sensors, shaker_forcing, shaker_sensor)
+
+
+def _sensor_at(design: WingDesign, y: float) -> int:
+    hits = np.flatnonzero(np.isclose(design.sensor_y, y, rtol=0.0, atol=1e-9))
+    if hits.size != 1:
+        raise OptionError(f"shaker at y={y} m has no collocated sensor in {design.sensor_y}")
+    return int(hits[0])
+
+
+def pylon_force(coeffs: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pylon force ``g(d)`` (N) and stiffness ``g'(d)`` (N/m), Eq. 11-12; coeffs (2, 4), d (2,)."""
+    c0, c1, c2, c3 = coeffs.T
+    return c0 + c1 * d + c2 * d**2 + c3 * d**3, c1 + 2 * c2 * d + 3 * c3 * d**2
+
+
+def static_equilibrium(structure: Structure, coeffs: np.ndarray, tol: float = 1e-14) -> np.ndarray:
+    """Solve ``K x + D.T g(D x) = 0`` (the pylon preloads ``c0`` bend the rig) by Newton.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_dof,)
+        Static displacement (m, rad).
+    """
+    D = structure.pylon_direction
+    x = np.zeros(structure.K.shape[0])
+    for _ in range(50):
+        g, dg = pylon_force(coeffs, D @ x)
+        residual = structure.K @ x + D.T @ g
+        step = np.linalg.solve(structure.K + D.T @ (dg[:, None] * D), residual)
+        x -= step
+        if np.max(np.abs(step)) < tol:
+            return x
+    raise OptionError("static equilibrium of the pylon preloads did not converge")
+
+
+def linear_stiffness(structure: Structure, coeffs: np.ndarray, x_eq: np.ndarray) -> np.ndarray:
+    """Stiffness linearised about the static equilibrium, ``K + D.T diag(g'(d0)) D`` (N/m)."""
+    D = structure.pylon_direction
+    _, dg = pylon_force(coeffs, D @ x_eq)
+    return structure.K + D.T @ (dg[:, None] * D)
+
+
+def _scale_to_sensors(phi: np.ndarray, sensors: np.ndarray, ref: int) -> np.ndarray:
+    """Scale each column to unit max |shape| over the sensors, positive at sensor ``ref``."""
+    at = sensors @ phi
+    peak = np.max(np.abs(at), axis=0)
+    sign = np.where(at[ref] < 0.0, -1.0, 1.0)
+    return phi * (sign / peak)
+
+
+def _zeta_all(design: WingDesign, n_dof: int) -> np.ndarray:
+    zeta = np.full(n_dof, design.zeta_higher)
+    zeta[:N_RIGID] = design.zeta_rigid
+    zeta[N_RIGID:N_RIGID + len(design.zeta_flexible)] = design.zeta_flexible
+    return zeta
+
+
+def modal_damping_matrix(M: np.ndarray, omega: np.ndarray, phi_mass: np.ndarray,
+                         zeta: np.ndarray) -> np.ndarray:
+    """Damping matrix ``C = M Phi diag(2 zeta omega) Phi.T M`` from mass-normalised modes.
+
+    Parameters
+    ----------
+    M : numpy.ndarray, shape (n_dof, n_dof)
+    omega, zeta : numpy.ndarray, shape (n_dof,)
+        Undamped natural frequencies (rad/s) and damping ratios of every mode.
+    phi_mass : numpy.ndarray, shape (n_dof, n_dof)
+        Mass-normalised mode shapes (``phi.T M phi = I``).
+    """
+    mp = M @ phi_mass
+    return (mp * (2.0 * zeta * omega)) @ mp.T
+
+
+@dataclass(frozen=True)
+class WingRig:
+    """The virtual wing/store/pylon rig (a physical model; see the module docstring).
+
+    Attributes
+    ----------
+    design : WingDesign
+    M, C, K : numpy.ndarray, shape (n_dof, n_dof)
+        Mass (kg), modal damping (N s/m) and structural stiffness without the pylons (N/m).
+    pylon_direction : numpy.ndarray, shape (2, n_dof)
+        Pylon deflection ``d = pylon_direction @ x`` (m).
+    pylon_coeffs : numpy.ndarray, shape (2, 4)
+        ``(c0, c1, c2, c3)`` of each pylon (Eq. 11-12).
+    x_eq : numpy.ndarray, shape (n_dof,)
+        Static equilibrium under the pylon preloads; every record starts there.
+    sensors : numpy.ndarray, shape (9, n_dof)
+    shaker_forcing : numpy.ndarray, shape (n_dof, 2)
+    shaker_sensor : numpy.ndarray of int, shape (2,)
+    fs : float
+        Sampling rate (Hz).
+    """
+
+    design: WingDesign
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    pylon_direction: np.ndarray
+    pylon_coeffs: np.ndarray
+    x_eq: np.ndarray
+    sensors: np.ndarray
+    shaker_forcing: np.ndarray
+    shaker_sensor: np.ndarray
+    fs: float
+
+    @property
+    def d0(self) -> np.ndarray:
+        """Static pylon deflections (m), shape (2,)."""
+        return self.pylon_direction @ self.x_eq
+
+    @property
+    def pylon_coeffs_at_equilibrium(self) -> np.ndarray:
+        """``(g(d0), g1, g2, c3)`` per pylon: Eq. 11-12 expanded about ``d0``, shape (2, 4)."""
+        c0, c1, c2, c3 = self.pylon_coeffs.T
+        d0 = self.d0
+        g0, g1 = pylon_force(self.pylon_coeffs, d0)
+        return np.column_stack([g0, g1, c2 + 3.0 * c3 * d0, c3])
+
+    def _eigen(self) -> tuple[np.ndarray, np.ndarray]:
+        K_lin = linear_stiffness(self._structure(), self.pylon_coeffs, self.x_eq)
+        lam, phi = eigh(K_lin, self.M)
+        return np.sqrt(np.clip(lam, 0.0, None)), phi
+
+    def _structure(self) -> Structure:
+        return Structure(self.M, self.K, self.pylon_direction, self.sensors,
+                         self.shaker_forcing, self.shaker_sensor)
+
+    def modes(self, n: int = 5, flexible: bool = True) -> RigModes:
+        """The first ``n`` flexible (or, with ``flexible=False``, all-inclusive) linear modes.
+
+        ``store_participation`` is the share of each mode's strain energy stored in the pylon
+        springs, ``sum_s g1_s (D_s phi)^2 / (phi.T K_lin phi)``.
+        """
+        omega, phi = self._eigen()
+        first = N_RIGID if flexible else 0
+        if not 1 <= n <= omega.size - first:
+            raise OptionError(f"n={n} modes requested; the rig has {omega.size - first}")
+        sel = slice(first, first + n)
+        phi = _scale_to_sensors(phi[:, sel], self.sensors, int(self.shaker_sensor[0]))
+        mass = np.einsum("ir,ij,jr->r", phi, self.M, phi)
+        g1 = self.pylon_coeffs_at_equilibrium[:, 1]
+        beta = self.pylon_direction @ phi
+        strain = mass * omega[sel] ** 2
+        zeta = _zeta_all(self.design, omega.size)[sel]
+        at_sensors = self.sensors @ phi
+        return RigModes(freq_hz=omega[sel] / (2 * np.pi), zeta=zeta, modal_mass=mass,
+                        shapes=at_sensors, shapes_at_shakers=self.shaker_forcing.T @ phi,
+                        symmetric=_is_symmetric(self.design, at_sensors),
+                        store_participation=np.sum(g1[:, None] * beta**2, axis=0) / strain,
+                        full_shapes=phi)
+
+    def modal_truth(self, modes: tuple[int, ...] = (1, 2, 3, 4, 5)) -> tuple[ModalTruth, ...]:
+        """Exact modal equations of the pylon nonlinearity projected on the retained modes.
+
+        With ``x = x_eq + Phi p`` the pylon deflections are ``d_s = d0_s + sum_r beta_sr p_r``
+        (``beta = D Phi``) and the pylon force projects on mode ``r`` as
+        ``beta_sr (g(d_s) - g(d0_s))``; the linear part is in ``k_r`` (modes are orthogonal),
+        the quadratic and cubic parts give one coefficient per monomial of the modal coordinates.
+        The constant ``g(d0)`` is balanced by the static deflection, so no ``1`` term appears.
+
+        Parameters
+        ----------
+        modes : tuple of int
+            1-based flexible mode numbers retained (term names use these numbers).
+        """
+        n_max = max(modes)
+        rig_modes = self.modes(n_max)
+        cols = [m - 1 for m in modes]
+        beta = self.pylon_direction @ rig_modes.full_shapes[:, cols]
+        coeffs = self.pylon_coeffs_at_equilibrium
+        terms = [_projected_monomials(beta, coeffs[:, 2], 2, modes),
+                 _projected_monomials(beta, coeffs[:, 3], 3, modes)]
+        out = []
+        for j, mode in enumerate(modes):
+            merged = {name: float(a[j]) for part in terms for name, a in part.items()}
+            out.append(ModalTruth(mode=mode, mass=float(rig_modes.modal_mass[mode - 1]),
+                                  c=float(rig_modes.modal_damping[mode - 1]),
+                                  k=float(rig_modes.modal_stiffness[mode - 1]), terms=merged))
+        return tuple(out)
+
+
+    def simulate(self, force: np.ndarray, noise: float = 0.0, seed: int = 0,
+                 substeps: int = 8) -> PhysicalRecord:
+        """Shaker test from the static equilibrium: the record a test system would write.
+
+        Parameters
+        ----------
+        force : numpy.ndarray, shape (N, 2)
+            Shaker forces (N) sampled at ``fs``.
+        noise : float
+            Gaussian noise on every channel (forces and accelerations), as a fraction of the
+            channel's RMS.
+        seed : int
+            Seed of the noise generator.
+        substeps : int
+            Newmark steps per sample; 8 at 1024 Hz keeps the period error of mode 5 under 0.1 %.
+
+        Returns
+        -------
+        PhysicalRecord
+            ``t`` (N,), ``force`` (N, 2), ``accel`` (N, 9) (m/s^2), ``shaker_sensor``.
+        """
+        force = _checked_force(force, 2)
+        response = self.response(force, substeps)
+        return noisy_record(force, response.a @ self.sensors.T, self.shaker_sensor, self.fs,
+                            noise, seed)
+
+    def response(self, force: np.ndarray, substeps: int = 8) -> PhysicalResponse:
+        """Noise-free response of every DOF to shaker forces ``force`` (N, 2), from ``x_eq``."""
+        springs = Springs(self.pylon_direction, self.pylon_coeffs)
+        return integrate_physical(self.M, self.C, self.K,
+                                  _checked_force(force, 2) @ self.shaker_forcing.T,
+                                  1.0 / self.fs, springs=springs, x0=self.x_eq,
+                                  substeps=substeps)
+
+    def modal_coordinates(self, x: np.ndarray, n: int = 5) -> np.ndarray:
+        """True modal displacements ``p`` (N, n) of physical states ``x`` (N, n_dof).
+
+        Uses mass orthogonality, ``p_r = phi_r.T M (x - x_eq) / m_r``, with the shapes of
+        :meth:`modes` (so ``p`` is in metres at the sensor of unit shape).
+        """
+        modes = self.modes(n)
+        return (x - self.x_eq) @ (self.M @ modes.full_shapes) / modes.modal_mass
+
+    def free_decay_store(self, store: int, velocity: float, duration: float = 4.0,
+                         noise: float = 0.0, seed: int = 0) -> StoreDecay:
+        """Hammer test of one store on its pylon, the pylon root clamped (Figs. 6-8).
+
+        The store swings about its pylon root as a single DOF in the pylon deflection ``d``
+        with inertia ``(J + m h^2) / h^2``, the pylon's Eq. 11/12 spring and viscous damping of
+        ``design.store_zeta`` at the linearised frequency; a hammer blow gives it ``velocity``
+        at rest at its static equilibrium ``g(d0) = 0``.
+
+        Parameters
+        ----------
+        store : int
+            1 or 2.
+        velocity : float
+            Initial lateral velocity of the store's centre of mass (m/s).
+        duration : float
+            Record length (s).
+        noise : float
+            Noise on the acceleration as a fraction of its RMS.
+        seed : int
+        """
+        if store not in (1, 2):
+            raise OptionError(f"store must be 1 or 2, got {store}")
+        d = self.design
+        coeffs = self.pylon_coeffs[store - 1]
+        mass = (d.store_inertia + d.store_mass * d.pylon_depth**2) / d.pylon_depth**2
+        d0 = _spring_rest(coeffs)
+        _, k0 = pylon_force(coeffs[None, :], np.array([d0]))
+        c = 2.0 * d.store_zeta[store - 1] * np.sqrt(k0[0] * mass)
+        n = int(round(duration * self.fs)) + 1
+        response = integrate_physical([[mass]], [[c]], [[0.0]], np.zeros((n, 1)), 1.0 / self.fs,
+                                      springs=Springs(np.ones((1, 1)), coeffs[None, :]),
+                                      x0=[d0], v0=[velocity], substeps=8)
+        rng = np.random.default_rng(seed)
+        accel = response.a[:, 0]
+        accel = accel + noise * np.sqrt(np.mean(accel**2)) * rng.standard_normal(n)
+        return StoreDecay(t=np.arange(n) / self.fs, disp=response.x[:, 0] - d0, accel=accel,
+                          d0=d0, freq_hz=float(np.sqrt(k0[0] / mass) / (2 * np.pi)),
+                          zeta=d.store_zeta[store - 1])
+
+
+def _is_symmetric(design: WingDesign, at_sensors: np.ndarray) -> np.ndarray:
+    y = np.asarray(design.sensor_y)
+    mirror = np.array([int(np.argmin(np.abs(y + yi))) for yi in y])
+    vertical = at_sensors[: y.size]
+    return np.sum(vertical * vertical[mirror], axis=0) > 0.0
+
+
+def _projected_monomials(beta: np.ndarray, coeff: np.ndarray, degree: int,
+                         modes: tuple[int, ...]) -> dict[str, np.ndarray]:
+    """Coefficients on each mode of ``sum_s beta_s coeff_s (beta_s . p)^degree``.
+
+    Parameters
+    ----------
+    beta : numpy.ndarray, shape (n_springs, n_modes)
+    coeff : numpy.ndarray, shape (n_springs,)
+
+    Returns
+    -------
+    dict
+        Term name -> coefficient per retained mode, shape (n_modes,).
+    """
+    out = {}
+    for combo in combinations_with_replacement(range(len(modes)), degree):
+        counts = {j: combo.count(j) for j in set(combo)}
+        multinomial = factorial(degree) / np.prod([factorial(c) for c in counts.values()])
+        monomial = np.prod([beta[:, j] ** c for j, c in counts.items()], axis=0)
+        name = Term(tuple(Factor("p", modes[j], c) for j, c in counts.items())).name
+        out[name] = (
+            beta.T @ (coeff * multinomial * monomial))
+    return out
+
+
+@dataclass(frozen=True)
+class StoreDecay:
+    """Free decay of a store on its clamped pylon (hammer test, Figs. 6-8).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Time (s).
+    disp : numpy.ndarray, shape (N,)
+        Lateral deflection of the store about its rest position ``d - d0`` (m).
+    accel : numpy.ndarray, shape (N,)
+        Lateral acceleration of the store (m/s^2), with the requested noise.
+    d0 : float
+        Rest deflection where the pylon's preload ``c0`` is balanced (m).
+    freq_hz, zeta : float
+        Linearised natural frequency at ``d0`` (Hz) and viscous damping ratio.
+    """
+
+    t: np.ndarray
+    disp: np.ndarray
+    accel: np.ndarray
+    d0: float
+    freq_hz: float
+    zeta: float
+
+
+def _spring_rest(coeffs: np.ndarray) -> float:
+    """The real root of ``g(d) = 0`` nearest zero (m)."""
+    roots = np.roots(coeffs[::-1])
+    real = roots[np.abs(roots.imag) < 1e-12].real
+    return float(real[np.argmin(np.abs(real))])
+
+
+def _checked_force(force: np.ndarray, n_shakers: int) -> np.ndarray:
+    force = np.asarray(force, dtype=float)
+    if force.ndim != 2 or force.shape[1] != n_shakers or force.shape[0] < 2:
+        raise OptionError(f"force must have shape (N, {n_shakers}), got {force.shape}")
+    if not np.all(np.isfinite(force)):
+        raise OptionError("force contains non-finite values")
+    return force
+
+
+def noisy_record(force: np.ndarray, accel: np.ndarray, shaker_sensor: np.ndarray, fs: float,
+                 noise: float, seed: int) -> PhysicalRecord:
+    """A physical record with Gaussian noise of ``noise`` times each channel's RMS.
+
+    Parameters
+    ----------
+    force : numpy.ndarray, shape (N, S)
+    accel : numpy.ndarray, shape (N, n_sensors)
+    shaker_sensor : numpy.ndarray of int, shape (S,)
+    fs : float
+        Sampling rate (Hz).
+    noise : float
+        Noise level, fraction of RMS (0 for none).
+    seed : int
+    """
+    if not noise >= 0.0:
+        raise OptionError(f"noise must be a non-negative fraction of RMS, got {noise}")
+    rng = np.random.default_rng(seed)
+    channels = np.hstack([force, accel])
+    rms = np.sqrt(np.mean(channels**2, axis=0))
+    channels = channels + noise * rms * rng.standard_normal(channels.shape)
+    s = force.shape[1]
+    return PhysicalRecord(t=np.arange(force.shape[0]) / fs, force=channels[:, :s],
+                          accel=channels[:, s:], shaker_sensor=np.asarray(shaker_sensor))
+
+
+def build_wing_rig(design: WingDesign) -> WingRig:
+    """Assemble the rig of a design: matrices, static equilibrium and modal damping."""
+    structure = assemble(design)
+    coeffs = np.asarray(design.pylon_coeffs, dtype=float)
+    x_eq = static_equilibrium(structure, coeffs)
+    lam, phi = eigh(linear_stiffness(structure, coeffs, x_eq), structure.M)
+    omega = np.sqrt(np.clip(lam, 0.0, None))
+    C = modal_damping_matrix(structure.M, omega, phi, _zeta_all(design, omega.size))
+    return WingRig(design=design, M=structure.M, C=C, K=structure.K,
+                   pylon_direction=structure.pylon_direction, pylon_coeffs=coeffs, x_eq=x_eq,
+                   sensors=structure.sensors, shaker_forcing=structure.shaker_forcing,
+                   shaker_sensor=structure.shaker_sensor, fs=design.fs)
+
+
+def wing_rig() -> WingRig:
+    """The embedded default wing rig (tuned to Table 1)."""
+    return build_wing_rig(WingDesign())
