@@ -1,0 +1,295 @@
+"""SINDy: sparse regression with pysindy's optimizers, on our candidate columns.
+
+Two uses of pysindy:
+
+- :func:`select_sindy` (STLSQ) and :func:`select_sindy_ssr` (SSR) run a pysindy optimizer
+  directly on the problem's candidate matrix. The forced columns are partialled out of the
+  candidates and the target on the training rows first (:func:`baselines._path.partial_out`), so
+  ``c`` and ``k`` are never thresholded; columns and target are scaled to unit norm, so a
+  threshold is a share of the non-(c, k) target, whatever the units of the terms.
+- :func:`fit_pysindy_model` runs pysindy's own ``SINDy`` model as a user of pysindy would: modal
+  states, the modal force as control input, pysindy's differentiation and polynomial library, and
+  reads the ``v_r'`` equation back into our term names.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from time import perf_counter
+
+import numpy as np
+import pysindy as ps
+
+from nlrdm.errors import OptionError
+from nlrdm.library import parse_term
+from nlrdm.regression import RegressionProblem, Selection
+from nlrdm.search import DEFAULT_TOLERANCE
+
+from ._path import check_rule, choose_on_path, partial_out, select_on_path
+
+RULES = ("validation", "threshold")
+SSR_RULES = ("validation", "inflection")
+DIFFERENTIATION = ("finite", "smoothed")
+
+
+def select_sindy(problem: RegressionProblem, rule: str = "validation", threshold: float = 0.02,
+                 alpha: float = 0.0, n_thresholds: int = 30,
+                 tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> Selection:
+    """SINDy with sequentially thresholded least squares (pysindy ``STLSQ``) on the training half.
+
+    STLSQ is run on the residualised, unit-norm candidates (forced columns partialled out, never
+    thresholded) for a sweep of thresholds: ``n_thresholds`` values spaced geometrically from a
+    tenth of the smallest to just above the largest least-squares coefficient, plus the midpoints
+    between consecutive sorted coefficient magnitudes. Each threshold gives a support; the model is
+    taken by ``rule``:
+
+    - ``"validation"`` (default, shared by every method): the smallest support on the sweep whose
+      validation NMSE is within ``best * (1 + relative) + absolute`` of the best
+      (:func:`baselines._path.choose_on_path`).
+    - ``"threshold"``: classical SINDy: the support STLSQ returns for the one given ``threshold``
+      on the training half, no validation.
+
+    Parameters
+    ----------
+    problem : RegressionProblem
+        The modal equation's regression and its half split.
+    rule : {"validation", "threshold"}
+        Stopping rule.
+    threshold : float
+        Threshold of the ``"threshold"`` rule: smallest kept coefficient of a unit-norm column
+        for a unit-norm target (dimensionless).
+    alpha : float
+        Ridge penalty of STLSQ (dimensionless, same scaling); 0 is plain STLSQ.
+    n_thresholds : int
+        Number of geometric thresholds in the sweep.
+    tolerance : (float, float)
+        Relative and absolute (NMSE %) tolerance of the ``"validation"`` rule.
+
+    Returns
+    -------
+    Selection
+        Least-squares refit of the chosen support (with c and k) on the training half.
+    """
+    check_rule(rule, RULES)
+    if n_thresholds < 2 or threshold < 0.0 or alpha < 0.0:
+        raise OptionError(f"bad STLSQ options: n_thresholds={n_thresholds}, "
+                          f"threshold={threshold}, alpha={alpha}")
+    start = perf_counter()
+    residual = partial_out(problem)
+    if rule == "threshold":
+        support = _stlsq_support(residual.theta, residual.y, threshold, alpha)
+        return Selection.refit(problem, "sindy", support, perf_counter() - start,
+                               {"rule": rule, "threshold": threshold, "alpha": alpha})
+    thresholds = _threshold_sweep(residual.theta, residual.y, n_thresholds)
+    path = [_stlsq_support(residual.theta, residual.y, value, alpha) for value in thresholds]
+    details = {"optimizer": "STLSQ", "alpha": alpha, "thresholds": thresholds.tolist()}
+    return select_on_path(problem, "sindy", path, start, tolerance, details)
+
+
+def select_sindy_ssr(problem: RegressionProblem, rule: str = "validation", alpha: float = 0.0,
+                     tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> Selection:
+    """SINDy with stepwise sparse regression (pysindy ``SSR``) on the training half.
+
+    SSR starts from every (residualised, unit-norm) candidate and zeroes the smallest coefficient
+    at each step, refitting the rest, down to one term; its history is the path (the empty
+    model is added at the end). The model is taken by ``rule``:
+
+    - ``"validation"`` (default, shared by every method): the smallest model on the path whose
+      validation NMSE is within ``best * (1 + relative) + absolute`` of the best.
+    - ``"inflection"``: pysindy's own choice along its history (the inflection point of the
+      training error, Boninsegna et al. 2018), no validation.
+
+    Parameters
+    ----------
+    problem : RegressionProblem
+        The modal equation's regression and its half split.
+    rule : {"validation", "inflection"}
+        Stopping rule.
+    alpha : float
+        Ridge penalty of SSR (dimensionless); 0 is plain least squares.
+    tolerance : (float, float)
+        Relative and absolute (NMSE %) tolerance of the ``"validation"`` rule.
+    """
+    check_rule(rule, SSR_RULES)
+    if alpha < 0.0:
+        raise OptionError(f"alpha must be non-negative, got {alpha}")
+    start = perf_counter()
+    residual = partial_out(problem)
+    optimizer = ps.SSR(alpha=alpha, max_iter=max(problem.n_candidates, 1), unbias=True)
+    optimizer.fit(residual.theta, residual.y)
+    path = [_support(coef) for coef in optimizer.history_] + [()]
+    details = {"optimizer": "SSR", "alpha": alpha}
+    if rule == "validation":
+        return select_on_path(problem, "sindy_ssr", path, start, tolerance, details)
+    details["rule"] = rule
+    return Selection.refit(problem, "sindy_ssr", _support(optimizer.coef_),
+                           perf_counter() - start, details)
+
+
+def _stlsq_support(theta: np.ndarray, y: np.ndarray, threshold: float,
+                   alpha: float) -> tuple[int, ...]:
+    """Support STLSQ keeps at one threshold (an empty support is a valid answer)."""
+    optimizer = ps.STLSQ(threshold=threshold, alpha=alpha, max_iter=theta.shape[1] + 2)
+    with warnings.catch_warnings():
+        # STLSQ warns when the threshold removes every term: here that is the empty model.
+        warnings.filterwarnings("ignore", message="Sparsity parameter is too big")
+        optimizer.fit(theta, y)
+    return _support(optimizer.coef_)
+
+
+def _threshold_sweep(theta: np.ndarray, y: np.ndarray, n_thresholds: int) -> np.ndarray:
+    """Geometric thresholds spanning the least-squares coefficients, plus their midpoints."""
+    magnitudes = np.sort(np.abs(np.linalg.lstsq(theta, y, rcond=None)[0]))
+    if magnitudes.size == 0:
+        return np.zeros(1)
+    low = max(magnitudes[0], 1e-12 * magnitudes[-1]) / 10.0
+    grid = np.geomspace(low, 1.1 * magnitudes[-1], n_thresholds)
+    midpoints = 0.5 * (magnitudes[1:] + magnitudes[:-1])
+    return np.unique(np.concatenate([[0.0], grid, midpoints]))
+
+
+def _support(coef: np.ndarray) -> tuple[int, ...]:
+    return tuple(int(j) for j in np.flatnonzero(np.ravel(coef) != 0.0))
+
+
+def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.ndarray,
+                      mass: float, mode: int, problem: RegressionProblem,
+                      threshold: float | None = None, degree: int = 3,
+                      differentiation: str = "finite", n_thresholds: int = 20,
+                      tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> Selection:
+    """pysindy's own ``SINDy`` model on the modal states, read back into the problem's terms.
+
+    The states are every mode's displacement ``p_j`` and the appropriated mode's velocity ``v_r``
+    (feature names ``p1, p2, ..., v<r>``), the control input ``u`` is the modal force ``f_r``
+    (name ``f``), the library is ``PolynomialLibrary(degree, include_bias=False)`` over states and
+    input, the optimizer ``STLSQ(normalize_columns=True)``, and the derivatives come from pysindy's
+    ``FiniteDifference`` or ``SmoothedFiniteDifference`` on the whole record. The model is fitted on
+    the problem's training rows. Its ``v_r'`` equation ``v_r' = sum xi_j theta_j`` is converted to
+    the left-hand-side convention of Eq. 15 with the modal mass: ``c = -m xi_{v_r}``,
+    ``k = -m xi_{p_r}``, ``A_j = -m xi_j`` for the terms in ``problem.names``. Terms pysindy keeps
+    that are not candidates of the problem (products with ``f`` or ``v_r``, linear ``p_j`` of other
+    modes) cannot be expressed there: they are listed in ``details["unmapped"]`` and left out of
+    the scored model; ``details["force_coefficient_times_mass"]`` is ``m xi_f`` (1 if pysindy
+    found the force term exactly).
+
+    Threshold rule: with ``threshold`` given, pysindy's classical fixed threshold (units of
+    ``v_r'`` per unit-norm library column); otherwise ``n_thresholds`` thresholds spaced
+    geometrically over the magnitudes of the normalised least-squares coefficients are swept and
+    the model is chosen by the shared validation rule on the number of nonzero terms of the
+    ``v_r'`` equation (:func:`baselines._path.choose_on_path`).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Uniform sample times (s) of the record the problem was built from.
+    p, v : ndarray, shape (N, R)
+        Modal displacements (m) and velocities (m/s).
+    force : ndarray, shape (N,)
+        Modal force of the appropriated mode (N).
+    mass : float
+        Modal mass of the appropriated mode (kg).
+    mode : int
+        Appropriated mode r, from 1.
+    problem : RegressionProblem
+        Regression of the same record: its train rows fit pysindy, its validation rows score it.
+    threshold : float, optional
+        Fixed STLSQ threshold (classical rule); ``None`` sweeps thresholds (validation rule).
+    degree : int
+        Degree of the polynomial library.
+    differentiation : {"finite", "smoothed"}
+        pysindy differentiation method.
+    n_thresholds : int
+        Size of the threshold sweep.
+    tolerance : (float, float)
+        Relative and absolute (NMSE %) tolerance of the validation rule.
+    """
+    start = perf_counter()
+    if differentiation not in DIFFERENTIATION:
+        raise OptionError(f"unknown differentiation {differentiation!r}; "
+                          f"known: {', '.join(DIFFERENTIATION)}")
+    if not 1 <= mode <= p.shape[1]:
+        raise OptionError(f"mode {mode} is not among the {p.shape[1]} modes of p")
+    names = [f"p{j + 1}" for j in range(p.shape[1])] + [f"v{mode}"]
+    x = np.column_stack([p, v[:, mode - 1]])
+    method = (ps.FiniteDifference() if differentiation == "finite"
+              else ps.SmoothedFiniteDifference())
+    x_dot = method(x, t)
+    train = problem.train
+    data = (x[train], t[train], x_dot[train], force[train].reshape(-1, 1), names)
+    if threshold is not None:
+        fits = [_fit_sindy(data, threshold, degree)]
+    else:
+        fits = [_fit_sindy(data, value, degree)
+                for value in _model_thresholds(_fit_sindy(data, 0.0, degree), n_thresholds)]
+    records = [_read_back(model, mass, mode, problem) for model in fits]
+    if threshold is None:
+        scores = [problem.score(columns, coefficients) for columns, coefficients, _ in records]
+        chosen = choose_on_path([extra["n_nonzero"] for *_, extra in records], scores, tolerance)
+    else:
+        chosen = 0
+    columns, coefficients, extra = records[chosen]
+    extra.update(differentiation=differentiation, degree=degree,
+                 rule="threshold" if threshold is not None else "validation")
+    return Selection.from_coefficients(problem, "pysindy", columns, coefficients,
+                                       perf_counter() - start, extra)
+
+
+def _fit_sindy(data: tuple, threshold: float, degree: int) -> ps.SINDy:
+    """One pysindy SINDy fit of the training rows (derivatives already taken on the record)."""
+    x, t, x_dot, u, names = data
+    model = ps.SINDy(
+        optimizer=ps.STLSQ(threshold=threshold, alpha=0.0, normalize_columns=True, max_iter=100),
+        feature_library=ps.PolynomialLibrary(degree=degree, include_bias=False),
+    )
+    with warnings.catch_warnings():
+        # the displacement equations of other modes may lose every term: irrelevant here
+        warnings.filterwarnings("ignore", message="Sparsity parameter is too big")
+        model.fit(x, t=t, x_dot=x_dot, u=u, feature_names=names + ["f"])
+    return model
+
+
+def _model_thresholds(model: ps.SINDy, n_thresholds: int) -> np.ndarray:
+    """Geometric thresholds over the normalised least-squares coefficients of the v_r' row."""
+    norms = np.linalg.norm(np.asarray(model.optimizer.Theta_), axis=0)
+    scaled = np.abs(model.coefficients()[-1]) * norms
+    scaled = scaled[scaled > 0.0]
+    return np.geomspace(scaled.min() / 10.0, 1.1 * scaled.max(), n_thresholds)
+
+
+def _read_back(model: ps.SINDy, mass: float, mode: int,
+               problem: RegressionProblem) -> tuple[tuple[int, ...], np.ndarray, dict]:
+    """Columns and forced-first coefficients of the v_r' equation in the problem's terms."""
+    row = model.coefficients()[-1]
+    index = {name: j for j, name in enumerate(problem.names)}
+    linear = {f"v{mode}": 0.0, f"p{mode}": 0.0}
+    candidates: dict[int, float] = {}
+    unmapped: dict[str, float] = {}
+    force_coefficient = 0.0
+    for feature, xi in zip(model.get_feature_names(), row, strict=True):
+        if xi == 0.0:
+            continue
+        name = _our_name(feature, problem.names)
+        if feature == "f":
+            force_coefficient = float(xi)
+        elif name in linear:
+            linear[name] = -mass * float(xi)
+        elif name in index:
+            candidates[index[name]] = -mass * float(xi)
+        else:
+            unmapped[feature] = -mass * float(xi)
+    columns = tuple(sorted(candidates))
+    forced = [linear[f"v{mode}"] if n == "c" else linear[f"p{mode}"] for n in problem.forced_names]
+    coefficients = np.array(forced + [candidates[j] for j in columns])
+    extra = {"unmapped": unmapped, "n_nonzero": int(np.count_nonzero(row)),
+             "force_coefficient_times_mass": mass * force_coefficient,
+             "threshold": float(model.optimizer.threshold),
+             "equation": model.equations()[-1]}
+    return columns, coefficients, extra
+
+
+def _our_name(feature: str, known: Sequence[str]) -> str:
+    """pysindy's feature name (``"p1^2 p2"``) in our grammar (``"p1^2*p2"``), if it is a term."""
+    if "f" in feature.split(" ") or any(part.startswith("f^") for part in feature.split(" ")):
+        return feature
+    return parse_term(feature.replace(" ", "*")).name
