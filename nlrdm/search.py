@@ -1,0 +1,443 @@
+"""Exhaustive model-structure search on a half split (section VIII, Fig. 13), fast and exact.
+
+Every subset of the candidate columns is fitted by least squares on the training half (the
+always-in columns ``c``, ``k`` are in every model) and scored by its NMSE on the validation half.
+
+Cost after one pass over the data does not depend on the number of samples N: the Gram matrices
+of both halves, ``[forced, theta, y]^T [forced, theta, y]``, are built once; then a depth-first
+walk over subsets adds one column at a time with a sweep (Gauss-Jordan pivot) of two small
+matrices carried down the tree:
+
+* ``A`` -- the training Gram matrix of the columns not yet in the model, with the model's columns
+  projected out (a Schur complement). Adding column ``j`` is one pivot on ``A[j, j]``.
+* ``V`` -- the validation Gram matrix of the *training-regression residuals* ``e_c = X_v c - X_v
+  S beta_c`` of every remaining column ``c`` (and of ``y``). Adding ``j`` changes every residual
+  by ``e_c <- e_c - gamma_c e_j`` with ``gamma_c = A[j, c] / A[j, j]``, a rank-two update of ``V``.
+
+The validation sum of squares of the model is ``V[y, y]``, identical to ``y^T y - 2 b^T X^T y +
+b^T X^T X b`` on the validation half. A child's matrices only need the columns after ``j``, so
+the amortised cost per subset is a constant (about 6 (n + 1)-sized rows): ~10^8 subsets/s.
+
+Columns are scaled to unit norm on the training half first. A pivot ``A[j, j]`` below
+``pivot_tol`` means column ``j`` is (almost) in the span of the model's other columns (its
+variance inflation factor exceeds ``1 / pivot_tol``): that subset and every superset of it are
+skipped and counted, never scored with garbage.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from nlrdm.errors import IdentificationError, OptionError
+from nlrdm.regression import RegressionProblem, Selection
+
+RULES = ("tolerance", "minimum")
+"""Rules that choose one model from the best-per-size curve (see :func:`choose_size`)."""
+
+DEFAULT_TOLERANCE = (0.02, 1e-4)
+"""Default (relative, absolute in NMSE %) tolerance of the ``"tolerance"`` rule.
+
+A model must beat ``best * (1 + 0.02) + 1e-4`` to justify its extra terms. Chosen by the
+recovery experiment in ``study/bench.py`` (:func:`study.bench.run_rule_check`): on known sparse
+models with 0.1-5 % noise a missing true term costs far more than 2 % of the residual, while the
+spurious terms a random half split admits gain less than 0.5 %.
+"""
+
+PIVOT_TOL = 1e-9
+"""Relative pivot below which a subset counts as collinear (VIF > 1e9) and is skipped."""
+
+PREFIX_BITS = 6
+"""The first columns' in/out pattern splits the walk into ``2**PREFIX_BITS`` equal parallel tasks."""
+
+MAX_SCORED_CANDIDATES = 26
+"""Largest library for which all 2^n scores may be kept (2^26 float64 = 512 MiB)."""
+
+
+@dataclass(frozen=True)
+class SizeBest:
+    """One scored subset: the best of its size, or one of the top K overall.
+
+    Parameters
+    ----------
+    size : int
+        Number of candidate terms (the forced ``c``, ``k`` not counted).
+    terms : tuple of str
+        Term names, in the problem's column order.
+    columns : tuple of int
+        Candidate column indices.
+    nmse : float
+        Validation NMSE (%) of the training-half least-squares fit.
+    """
+
+    size: int
+    terms: tuple[str, ...]
+    columns: tuple[int, ...]
+    nmse: float
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """What :func:`exhaustive_search` found.
+
+    Parameters
+    ----------
+    best_per_size : tuple of SizeBest
+        Best subset of every size 0 .. max_size that has a non-collinear subset (Fig. 13).
+    selection : Selection
+        Refit of the subset chosen by ``rule`` (method ``"exhaustive"``).
+    subsets : int
+        Number of subsets scored.
+    skipped : int
+        Number of subsets skipped as collinear (pivot below ``pivot_tol``).
+    seconds : float
+        Wall-clock time of the whole search, Gram build included.
+    rule : str
+        Rule that chose ``selection`` from ``best_per_size``, with its parameters.
+    scores : ndarray of float, shape (2**n,), or None
+        Validation NMSE (%) of every subset indexed by its bitmask (bit j = candidate j);
+        ``inf`` where a subset was skipped or is larger than ``max_size``.
+    top : tuple of SizeBest
+        The ``top_k`` best subsets over all sizes, best first (empty unless asked).
+    """
+
+    best_per_size: tuple[SizeBest, ...]
+    selection: Selection
+    subsets: int
+    skipped: int
+    seconds: float
+    rule: str
+    scores: np.ndarray | None = None
+    top: tuple[SizeBest, ...] = ()
+
+
+@dataclass(frozen=True)
+class GramProblem:
+    """The problem reduced to small matrices, with the forced columns already swept in.
+
+    Parameters
+    ----------
+    train : ndarray, shape (n + 1, n + 1)
+        Training Gram matrix of ``[theta, y]`` (unit-norm columns) with the forced columns
+        projected out; index ``n`` is ``y``.
+    valid : ndarray, shape (n + 1, n + 1)
+        Validation Gram matrix of the training-regression residuals of ``[theta, y]``.
+    sse_to_nmse : float
+        Factor from the scaled validation sum of squares to NMSE (%).
+    """
+
+    train: np.ndarray
+    valid: np.ndarray
+    sse_to_nmse: float
+
+
+def gram_problem(problem: RegressionProblem, pivot_tol: float = PIVOT_TOL) -> GramProblem:
+    """One pass over the data: both halves' Gram matrices, scaled, with ``c`` and ``k`` swept in.
+
+    Raises
+    ------
+    IdentificationError
+        If a column is identically zero on the training half or the forced columns are collinear.
+    """
+    columns = np.hstack([problem.forced, problem.theta, problem.y[:, None]])
+    train, valid = columns[problem.train], columns[problem.valid]
+    norms = np.linalg.norm(train, axis=0)
+    if np.any(norms == 0.0):
+        raise IdentificationError(f"identically zero columns on the training half: "
+                                  f"{np.flatnonzero(norms == 0.0).tolist()}")
+    gram_t = (train.T @ train) / np.outer(norms, norms)
+    gram_v = (valid.T @ valid) / np.outer(norms, norms)
+    for f, name in enumerate(problem.forced_names):
+        if gram_t[f, f] <= pivot_tol:
+            raise IdentificationError(f"the forced column {name!r} is collinear with the others")
+        _sweep(gram_t[None], gram_v[None], 0, 0, f, f + 1, np.empty(len(gram_t)))
+    y_valid = problem.y[problem.valid]
+    spread = y_valid.size * float(np.var(y_valid))
+    if spread == 0.0:
+        raise IdentificationError("NMSE is undefined: the validation target is constant")
+    n_forced = len(problem.forced_names)
+    return GramProblem(np.ascontiguousarray(gram_t[n_forced:, n_forced:]),
+                       np.ascontiguousarray(gram_v[n_forced:, n_forced:]),
+                       100.0 * norms[-1] ** 2 / spread)
+
+
+@njit(cache=True, inline="always")
+def _sweep(a, v, src, dst, k, lo, row):  # pragma: no cover - compiled
+    """Pivot column ``k`` into the model: matrices ``a[src], v[src]`` to ``a[dst], v[dst]``.
+
+    Only the upper triangle of indices ``lo`` .. end is written:
+    ``a'[i, j] = a[i, j] - a[k, i] a[k, j] / a[k, k]`` and, with ``g = a[k, :] / a[k, k]``,
+    ``v'[i, j] = v[i, j] - g_i v[k, j] - g_j v[k, i] + g_i g_j v[k, k]``.
+    ``row`` is scratch of shape (m,).
+    """
+    m = a.shape[1]
+    piv = a[src, k, k]
+    vkk = v[src, k, k]
+    for j in range(lo, m):
+        row[j] = a[src, k, j] / piv
+    for i in range(lo, m):
+        aki = a[src, k, i]
+        gi = row[i]
+        ci = v[src, k, i] - gi * vkk
+        for j in range(i, m):
+            a[dst, i, j] = a[src, i, j] - aki * row[j]
+            v[dst, i, j] = v[src, i, j] - gi * v[src, k, j] - row[j] * ci
+
+
+@njit(cache=True)
+def _n_within(free, room, counts):  # pragma: no cover - compiled
+    """Number of subsets of ``free`` columns with at most ``room`` of them."""
+    if room < 0:
+        return 0
+    return counts[free, min(room, free)]
+
+
+@njit(cache=True)
+def _insert_top(top_sse, top_mask, worst, sse, mask):  # pragma: no cover - compiled
+    """Replace the worst of the kept top-K scores by ``sse``; return the new worst's index."""
+    top_sse[worst] = sse
+    top_mask[worst] = mask
+    worst = 0
+    for i in range(top_sse.size):
+        if top_sse[i] > top_sse[worst]:
+            worst = i
+    return worst
+
+
+@njit(cache=True)
+def _walk_task(task, a0, v0, n, prefix, max_size, tol, counts, best_sse, best_mask,
+               scores, top_sse, top_mask):  # pragma: no cover - compiled
+    """Score every subset whose first ``prefix`` columns follow the bit pattern ``task``.
+
+    Returns (subsets scored, subsets skipped as collinear).
+    """
+    m = n + 1
+    a = np.empty((max_size + 2, m, m))
+    v = np.empty((max_size + 2, m, m))
+    row = np.empty(m)
+    a[0] = a0
+    v[0] = v0
+    size = 0
+    for k in range(prefix):
+        size += (task >> k) & 1
+    if size > max_size:
+        return 0, 0
+    for k in range(prefix):
+        if (task >> k) & 1:
+            if a[0, k, k] <= tol:
+                return 0, _n_within(n - prefix, max_size - size, counts)
+            _sweep(a, v, 0, 0, k, k + 1, row)
+    keep = scores.size > 0
+    worst = 0
+    for i in range(top_sse.size):
+        if top_sse[i] > top_sse[worst]:
+            worst = i
+    nxt = np.empty(max_size + 2, np.int64)
+    masks = np.empty(max_size + 2, np.int64)
+    scored = 1
+    skipped = 0
+    sse = v[0, n, n]
+    masks[0] = task
+    if sse < best_sse[size]:
+        best_sse[size] = sse
+        best_mask[size] = task
+    if keep:
+        scores[task] = sse
+    if top_sse.size > 0 and sse < top_sse[worst]:
+        worst = _insert_top(top_sse, top_mask, worst, sse, task)
+    level = 0
+    nxt[0] = prefix
+    while level >= 0:
+        k = nxt[level]
+        depth = size + level
+        if k >= n or depth >= max_size:
+            level -= 1
+            continue
+        nxt[level] = k + 1
+        piv = a[level, k, k]
+        if piv <= tol:
+            skipped += _n_within(n - 1 - k, max_size - depth - 1, counts)
+            continue
+        gy = a[level, k, n] / piv
+        sse = v[level, n, n] - 2.0 * gy * v[level, k, n] + gy * gy * v[level, k, k]
+        mask = masks[level] | (np.int64(1) << k)
+        scored += 1
+        if sse < best_sse[depth + 1]:
+            best_sse[depth + 1] = sse
+            best_mask[depth + 1] = mask
+        if keep:
+            scores[mask] = sse
+        if top_sse.size > 0 and sse < top_sse[worst]:
+            worst = _insert_top(top_sse, top_mask, worst, sse, mask)
+        if k + 1 < n and depth + 1 < max_size:
+            _sweep(a, v, level, level + 1, k, k + 1, row)
+            masks[level + 1] = mask
+            nxt[level + 1] = k + 1
+            level += 1
+    return scored, skipped
+
+
+@njit(cache=True, parallel=True)
+def _walk(a0, v0, max_size, tol, keep_scores, top_k):  # pragma: no cover - compiled
+    """All subsets, split into ``2**prefix`` tasks over the first columns' in/out pattern."""
+    n = a0.shape[0] - 1
+    prefix = min(n, PREFIX_BITS)
+    n_tasks = 1 << prefix
+    counts = np.zeros((n + 1, n + 1), np.int64)
+    for free in range(n + 1):
+        binom = 1
+        total = 0
+        for room in range(free + 1):
+            total += binom
+            counts[free, room] = total
+            binom = binom * (free - room) // (room + 1)
+    best_sse = np.full((n_tasks, n + 1), np.inf)
+    best_mask = np.full((n_tasks, n + 1), -1, np.int64)
+    scores = np.full((1 << n) if keep_scores else 0, np.inf)
+    top_sse = np.full((n_tasks, top_k), np.inf)
+    top_mask = np.full((n_tasks, top_k), -1, np.int64)
+    scored = np.zeros(n_tasks, np.int64)
+    skipped = np.zeros(n_tasks, np.int64)
+    for task in prange(n_tasks):
+        s, k = _walk_task(task, a0, v0, n, prefix, max_size, tol, counts, best_sse[task],
+                          best_mask[task], scores, top_sse[task], top_mask[task])
+        scored[task] = s
+        skipped[task] = k
+    return best_sse, best_mask, scores, top_sse, top_mask, scored.sum(), skipped.sum()
+
+
+def choose_size(nmse_per_size: np.ndarray, rule: str = "tolerance",
+                tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> int:
+    """Pick the model size from the best validation NMSE of each size.
+
+    ``"minimum"`` takes the smallest NMSE, which overfits a random half split of a smooth time
+    series (it adds terms for gains of 1e-4 %). ``"tolerance"`` takes the smallest size whose best
+    NMSE is within ``best * (1 + relative) + absolute`` of the overall best.
+
+    Parameters
+    ----------
+    nmse_per_size : ndarray, shape (n_sizes,)
+        Best NMSE (%) of each size 0, 1, ...; ``inf`` where no subset of that size was scored.
+    rule : str
+        ``"tolerance"`` or ``"minimum"``.
+    tolerance : (float, float)
+        Relative and absolute (NMSE %) parts of the tolerance.
+    """
+    best = float(np.min(nmse_per_size))
+    if rule == "minimum":
+        return int(np.argmin(nmse_per_size))
+    relative, absolute = tolerance
+    return int(np.flatnonzero(nmse_per_size <= best * (1.0 + relative) + absolute)[0])
+
+
+def exhaustive_search(problem: RegressionProblem, max_size: int | None = None,
+                      rule: str = "tolerance",
+                      tolerance: tuple[float, float] = DEFAULT_TOLERANCE,
+                      keep_scores: bool = False, top_k: int | None = None,
+                      pivot_tol: float = PIVOT_TOL) -> SearchResult:
+    """Score every subset of the candidate terms and choose one model (section VIII).
+
+    Parameters
+    ----------
+    problem : RegressionProblem
+        Candidate columns, forced columns (always in), target and half split.
+    max_size : int, optional
+        Largest number of candidate terms in a model (default: all ``n``).
+    rule : str
+        How the model is chosen from the best-per-size curve (:func:`choose_size`).
+    tolerance : (float, float)
+        Relative and absolute (NMSE %) tolerance of the ``"tolerance"`` rule.
+    keep_scores : bool
+        Return the NMSE of all ``2**n`` subsets (n <= 26).
+    top_k : int, optional
+        Also return the ``top_k`` best subsets over all sizes.
+    pivot_tol : float
+        Relative pivot below which a subset is collinear and skipped.
+
+    Returns
+    -------
+    SearchResult
+    """
+    start = time.perf_counter()
+    n = problem.n_candidates
+    max_size = _check_options(n, max_size, rule, tolerance, keep_scores, top_k, pivot_tol)
+    gram = gram_problem(problem, pivot_tol)
+    best_sse, best_mask, scores, top_sse, top_mask, scored, skipped = _walk(
+        gram.train, gram.valid, max_size, pivot_tol, keep_scores, top_k or 0)
+    per_size = _best_per_size(problem, best_sse, best_mask, gram.sse_to_nmse, max_size)
+    top = _top(problem, top_sse.ravel(), top_mask.ravel(), gram.sse_to_nmse, top_k or 0)
+    curve = np.full(max_size + 1, np.inf)
+    for best in per_size:
+        curve[best.size] = best.nmse
+    size = choose_size(curve, rule, tolerance)
+    chosen = next(best for best in per_size if best.size == size)
+    rule_text = rule if rule == "minimum" else f"tolerance(rel={tolerance[0]:g}, abs={tolerance[1]:g})"
+    seconds = time.perf_counter() - start
+    details = {"rule": rule_text, "subsets": int(scored), "skipped": int(skipped),
+               "best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
+                                 for b in per_size]}
+    selection = Selection.refit(problem, "exhaustive", chosen.columns, seconds, details)
+    return SearchResult(per_size, selection, int(scored), int(skipped), seconds, rule_text,
+                        scores * gram.sse_to_nmse if keep_scores else None, top)
+
+
+def select_exhaustive(problem: RegressionProblem, **options) -> Selection:
+    """The baseline-interface wrapper: :func:`exhaustive_search` and its chosen model."""
+    return exhaustive_search(problem, **options).selection
+
+
+def mask_columns(mask: int) -> tuple[int, ...]:
+    """Candidate column indices of a subset bitmask (bit j = candidate j)."""
+    return tuple(j for j in range(int(mask).bit_length()) if (int(mask) >> j) & 1)
+
+
+def _scored(problem: RegressionProblem, mask: int, sse: float, factor: float) -> SizeBest:
+    columns = mask_columns(mask)
+    return SizeBest(len(columns), tuple(problem.names[j] for j in columns), columns,
+                    float(sse * factor))
+
+
+def _best_per_size(problem, best_sse, best_mask, factor, max_size) -> tuple[SizeBest, ...]:
+    task = np.argmin(best_sse, axis=0)
+    sizes = np.arange(max_size + 1)
+    sse, mask = best_sse[task, sizes], best_mask[task, sizes]
+    found = [_scored(problem, mask[s], sse[s], factor) for s in sizes if np.isfinite(sse[s])]
+    if not found:
+        raise IdentificationError("every subset is collinear: no model could be scored")
+    return tuple(found)
+
+
+def _top(problem, top_sse, top_mask, factor, top_k) -> tuple[SizeBest, ...]:
+    order = np.argsort(top_sse, kind="stable")[:top_k]
+    return tuple(_scored(problem, top_mask[i], top_sse[i], factor) for i in order
+                 if np.isfinite(top_sse[i]))
+
+
+def _check_options(n, max_size, rule, tolerance, keep_scores, top_k, pivot_tol) -> int:
+    if n > 62:
+        raise OptionError(f"too many candidates for exhaustive search: {n} (at most 62; use "
+                          f"branch_and_bound_search)")
+    if rule not in RULES:
+        raise OptionError(f"unknown selection rule {rule!r}; expected one of {RULES}")
+    if len(tolerance) != 2 or min(tolerance) < 0.0:
+        raise OptionError(f"tolerance must be (relative, absolute) >= 0, got {tolerance}")
+    if keep_scores and n > MAX_SCORED_CANDIDATES:
+        raise OptionError(f"keep_scores needs 2^{n} floats; at most {MAX_SCORED_CANDIDATES} "
+                          f"candidates")
+    if top_k is not None and top_k < 1:
+        raise OptionError(f"top_k must be a positive integer, got {top_k}")
+    if not 0.0 < pivot_tol < 1.0:
+        raise OptionError(f"pivot_tol must lie in (0, 1), got {pivot_tol}")
+    max_size = n if max_size is None else int(max_size)
+    if not 0 <= max_size <= n:
+        raise OptionError(f"max_size must lie in 0..{n}, got {max_size}")
+    return max_size
+
+
+def set_threads(threads: int) -> None:
+    """Number of threads of the parallel walk (numba's thread pool, at most the core count)."""
+    numba.set_num_threads(threads)
