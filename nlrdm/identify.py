@@ -36,20 +36,30 @@ MAX_EXHAUSTIVE = 20
 
 @dataclass(frozen=True)
 class ModalStates:
-    """Band-limited modal displacements and velocities of a record, and the fit window.
+    """Modal displacements and velocities of a record, their band-limited forms, and the fit window.
+
+    Every side of Eq. 10 is passed through one band filter G, so the regression stays exact for
+    what the integration removed: ``G[f - m a] = c G[v] + k G[p] + sum A G[term(p, v)]``.
 
     Parameters
     ----------
     p, v : ndarray, shape (N, R)
-        Modal displacements (m) and velocities (m/s), band-limited to ``band_hz``.
+        Best estimates of the modal displacements (m) and velocities (m/s): the record's own
+        ``disp`` and ``vel`` when it has them, else the band-limited integrals of ``accel``.
+        Terms are evaluated on these.
+    p_band, v_band : ndarray, shape (N, R)
+        ``G[p]`` and ``G[v]``: the always-in columns of the regression and the measured response
+        that a simulation is compared with. For integrated accelerations they equal ``p``, ``v``.
     window : ndarray of bool, shape (N,)
         Samples from the end of the ramp-up to the end of the decay.
     band_hz : (float, float)
-        Band of the integration, applied to every signal of Eq. 10.
+        Band of G (Hz).
     """
 
     p: np.ndarray
     v: np.ndarray
+    p_band: np.ndarray
+    v_band: np.ndarray
     window: np.ndarray
     band_hz: tuple[float, float]
 
@@ -113,13 +123,16 @@ def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None
     band = band_hz or default_band(record)
     dt = record.t[1] - record.t[0]
     if record.disp is not None and record.vel is not None:
-        p, v = band_limit(record.disp, dt, band), band_limit(record.vel, dt, band)
+        p, v = record.disp, record.vel
+        p_band, v_band = band_limit(p, dt, band), band_limit(v, dt, band)
     else:
         v, p = integrate_fd(record.accel, dt, band)
-    own = np.abs(p[:, record.mode - 1])
+        p_band, v_band = p, v
+    own = np.abs(p_band[:, record.mode - 1])
     if start is None:
         start = record.t[int(np.argmax(own >= 0.5 * own.max()))]
-    return ModalStates(p=p, v=v, window=response_window(own, record.t, start), band_hz=band)
+    return ModalStates(p=p, v=v, p_band=p_band, v_band=v_band,
+                       window=response_window(own, record.t, start), band_hz=band)
 
 
 def responding_modes(states: ModalStates, mode: int, share: float = 0.05) -> tuple[int, ...]:
@@ -128,7 +141,7 @@ def responding_modes(states: ModalStates, mode: int, share: float = 0.05) -> tup
     The paper chose its candidate modes from the modal responses under appropriation; this is that
     choice made repeatable.
     """
-    rms = np.sqrt(np.mean(states.p[states.window] ** 2, axis=0))
+    rms = np.sqrt(np.mean(states.p_band[states.window] ** 2, axis=0))
     return tuple(int(j + 1) for j in np.flatnonzero(rms >= share * rms[mode - 1]))
 
 
@@ -148,7 +161,7 @@ def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence
     train, valid = split_half(len(rows), seed)
     return RegressionProblem(
         theta=theta[rows], y=target[rows],
-        forced=np.column_stack([states.v[rows, r], states.p[rows, r]]),
+        forced=np.column_stack([states.v_band[rows, r], states.p_band[rows, r]]),
         names=tuple(t.name for t in terms), forced_names=("c", "k"), train=train, valid=valid)
 
 
@@ -173,7 +186,8 @@ def _best_parameter(record: ModalRecord, states: ModalStates, effects: Sequence[
     r = record.mode - 1
     others = [e for e in effects if not effect(e).parameter or e in known]
     scores = {}
-    for value in candidate_parameters(name, states.p[states.window, r], states.v[states.window, r]):
+    for value in candidate_parameters(name, states.p_band[states.window, r],
+                                      states.v_band[states.window, r]):
         terms = build_library(others + [name], modes, record.mode, {**known, name: value})
         problem = regression_problem(record, states, terms, seed)
         columns = list(range(problem.n_candidates))
@@ -259,7 +273,7 @@ def simulation_scores(record: ModalRecord, states: ModalStates, problem: Regress
                                    "terms": list(diverged.terms)}}
     simulated = band_limit(response.p, dt, states.band_hz)
     rows = np.flatnonzero(states.window)[problem.valid]
-    measured = states.p[rows, r]
+    measured = states.p_band[rows, r]
     nonzero = measured != 0.0
     paper = float(np.mean(((measured[nonzero] - simulated[rows][nonzero]) / measured[nonzero]) ** 2))
     return simulated, {"nmse_simulation": nmse(measured, simulated[rows]), "mse_paper": paper}
@@ -270,9 +284,9 @@ def validity_range(states: ModalStates, terms: Sequence[Term], modes: Sequence[i
     velocity = any(f.kind not in ("p", "absp", "gap") for t in terms for f in t.factors)
     ranges = {}
     for m in modes:
-        p = states.p[states.window, m - 1]
+        p = states.p_band[states.window, m - 1]
         ranges[f"p{m}"] = [float(p.min()), float(p.max())]
         if velocity:
-            v = states.v[states.window, m - 1]
+            v = states.v_band[states.window, m - 1]
             ranges[f"v{m}"] = [float(v.min()), float(v.max())]
     return ranges
