@@ -33,8 +33,9 @@ MIN_SAMPLES = 32
 UNIFORM_RTOL = 1e-6
 """Largest deviation of a time step from the mean step, relative to it (binary formats)."""
 TEXT_TIME_RTOL = 1e-3
-"""Text formats: largest deviation of a time stamp from the uniform grid, relative to the step,
-on top of the rounding of a six-significant-digit stamp; such a ``t`` is replaced by the grid."""
+"""Text formats: largest deviation of a time stamp from the least-squares uniform grid, relative
+to the step, on top of 1e-5 of the stamp (six significant digits, as UFF's E13.5); a ``t`` that
+is within this but not strictly uniform is replaced by the grid."""
 TAIL_FRACTION = 0.05
 """Fraction of the record's duration over which the decay of the response is judged."""
 
@@ -258,14 +259,16 @@ def _regular_time(t: np.ndarray, source: str) -> np.ndarray:
     t = _shaped(t, "t", 1, "(N,)", source)
     if t.size < 2 or np.any(np.diff(t) <= 0):
         return t  # _time names the problem
-    dt = (t[-1] - t[0]) / (t.size - 1)
-    grid = t[0] + dt * np.arange(t.size)
-    tolerance = np.minimum(TEXT_TIME_RTOL * dt + 5e-6 * np.abs(t), 0.5 * dt)
+    k = np.arange(t.size)
+    dt, t0 = np.polyfit(k, t, 1)  # least squares: the rounding of single stamps averages out
+    grid = t0 + dt * k
+    tolerance = np.minimum(TEXT_TIME_RTOL * dt + 1e-5 * np.abs(t), 0.5 * dt)
     off = np.flatnonzero(np.abs(t - grid) > tolerance)
     if off.size:
         raise RecordError(f"{source}: 't' is not uniform: sample {off[0]} is {t[off[0]]:.9g} s, "
                           f"the uniform grid {grid[off[0]]:.9g} s")
-    strict = np.max(np.abs(np.diff(t) - dt)) <= UNIFORM_RTOL * dt
+    mean_step = (t[-1] - t[0]) / (t.size - 1)
+    strict = np.max(np.abs(np.diff(t) - mean_step)) <= UNIFORM_RTOL * mean_step
     return t if strict else grid
 
 
@@ -446,20 +449,22 @@ _NPZ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error,
 
 
 def _load_npz(path: Path) -> dict[str, np.ndarray]:
+    with open(path, "rb") as handle:  # np.load leaves a path open when the archive is damaged
+        try:
+            data = np.load(handle, allow_pickle=False)
+        except _NPZ_ERRORS as err:
+            raise RecordError(f"{path}: not a readable .npz archive ({_reason(err)})") from None
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise RecordError(f"{path}: a single .npy array, not an .npz archive of named arrays")
+        with data:
+            return {key: _npz_member(data, key, path) for key in data.files}
+
+
+def _npz_member(data: np.lib.npyio.NpzFile, key: str, path: Path) -> np.ndarray:
     try:
-        data = np.load(path, allow_pickle=False)
+        return data[key]
     except _NPZ_ERRORS as err:
-        raise RecordError(f"{path}: not a readable .npz archive ({_reason(err)})") from None
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise RecordError(f"{path}: a single .npy array, not an .npz archive of named arrays")
-    with data:
-        arrays = {}
-        for key in data.files:
-            try:
-                arrays[key] = data[key]
-            except _NPZ_ERRORS as err:
-                raise RecordError(f"{path}: key '{key}' cannot be read ({_reason(err)})") from None
-    return arrays
+        raise RecordError(f"{path}: key '{key}' cannot be read ({_reason(err)})") from None
 
 
 def _reason(err: BaseException) -> str:
