@@ -302,23 +302,34 @@ def kind_of(path: PathLike) -> str:
                       f"('mass', 'mode'); keys {sorted(keys)}")
 
 
-def read_record(path: PathLike, *, shaker_sensor: Sequence[int] | None = None,
+def read_record(path: PathLike, *, kind: str | None = None,
+                shaker_sensor: Sequence[int] | None = None,
                 mass: Sequence[float] | None = None,
                 mode: int | None = None) -> PhysicalRecord | ModalRecord:
     """Read a physical or modal record, whichever the file holds (see :func:`kind_of`).
 
-    Options apply to their kind only (``shaker_sensor`` physical; ``mass``, ``mode`` modal);
-    a CSV without metadata given ``mass`` or ``mode`` is read as modal. An option for the other
-    kind of record than the file holds raises OptionError.
+    Parameters
+    ----------
+    path : str or PathLike
+        Record file (.npz, .csv/.txt, .uff/.unv).
+    kind : {"physical", "modal"}, optional
+        The kind the caller needs; a file of the other kind raises RecordError.
+    shaker_sensor, mass, mode
+        Options of :func:`read_physical` and :func:`read_modal`. A CSV without metadata given
+        ``mass`` or ``mode`` is read as modal; an option for the other kind raises OptionError.
     """
+    if kind not in (None, "physical", "modal"):
+        raise OptionError(f"record kind {kind!r} is not 'physical' or 'modal'")
     modal_options = mass is not None or mode is not None
     if modal_options and shaker_sensor is not None:
         raise OptionError("give 'shaker_sensor' (physical record) or 'mass'/'mode' (modal "
                           "record), not both")
-    kind = kind_of(path)
-    if kind == "physical" and modal_options and _is_bare_csv(Path(path)):
-        kind = "modal"
-    if kind == "physical":
+    found = kind_of(path)
+    if found == "physical" and (modal_options or kind == "modal") and _is_bare_csv(Path(path)):
+        found = "modal"
+    if kind is not None and found != kind:
+        raise RecordError(f"{path}: is a {found} record, expected a {kind} one")
+    if found == "physical":
         if modal_options:
             raise OptionError(f"{path}: is a physical record; 'mass' and 'mode' are for modal ones")
         return read_physical(path, shaker_sensor=shaker_sensor)
@@ -652,6 +663,8 @@ def decay_ratio(accel: np.ndarray, t: np.ndarray) -> np.ndarray:
 def check_decayed(record: PhysicalRecord | ModalRecord, threshold: float = 0.01) -> str | None:
     """A one-line warning if a response has not decayed by the end of the record, else None.
 
+    The text does not name the file: the caller prefixes it (``f"{path}: {warning}"``).
+
     Frequency-domain integration assumes the response dies out within the record; a tail
     above `threshold` times the peak RMS leaks into the integrated displacement and velocity.
     """
@@ -661,6 +674,6 @@ def check_decayed(record: PhysicalRecord | ModalRecord, threshold: float = 0.01)
     worst = int(np.argmax(ratio))
     if ratio[worst] <= threshold:
         return None
-    return (f"{record.source}: the response accel[:, {worst}] has not decayed by the end of the "
-            f"record (RMS of the last {100 * TAIL_FRACTION:g} % is {100 * ratio[worst]:.2g} % of "
-            f"its peak RMS, limit {100 * threshold:g} %): frequency-domain integration leaks")
+    return (f"the response accel[:, {worst}] has not decayed by the end of the record (RMS of "
+            f"the last {100 * TAIL_FRACTION:g} % is {100 * ratio[worst]:.2g} % of its peak RMS, "
+            f"limit {100 * threshold:g} %): frequency-domain integration leaks")

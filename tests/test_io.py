@@ -145,6 +145,7 @@ def test_bare_csv_with_mass_and_mode_options_reads_as_modal(tmp_path):
     np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.17g")
     back = io.read_record(path, mass=[1.0, 2.5, 0.5], mode=2)
     assert isinstance(back, io.ModalRecord)
+    assert isinstance(io.read_record(path, kind="physical", shaker_sensor=[0, 1, 2]), io.PhysicalRecord)
     assert_array_equal(back.accel, record.accel)
     with pytest.raises(RecordError, match="missing key 'mass'"):
         io.read_modal(path, mode=2)
@@ -385,6 +386,11 @@ def test_options_for_the_other_kind_are_refused(tmp_path):
     with pytest.raises(OptionError, match="modal record; 'shaker_sensor'"):
         io.read_record(tmp_path / "m.npz", shaker_sensor=[0])
     assert io.read_record(tmp_path / "m.npz", mode=3).mode == 3
+    with pytest.raises(RecordError, match="is a modal record, expected a physical one"):
+        io.read_record(tmp_path / "m.npz", kind="physical")
+    assert isinstance(io.read_record(tmp_path / "p.npz", kind="physical"), io.PhysicalRecord)
+    with pytest.raises(OptionError, match="record kind 'model'"):
+        io.read_record(tmp_path / "p.npz", kind="model")
 
 
 # ---------------------------------------------------------------------------- outputs
@@ -466,7 +472,7 @@ def test_check_decayed_warns_only_for_a_response_that_has_not_died_out():
     ringing = io.PhysicalRecord(t, np.sin(30 * t)[:, None], np.column_stack(
         [np.exp(-60 * t), np.sin(50 * t)]), [0], source="ringing.npz")
     warning = io.check_decayed(ringing)
-    assert warning.startswith("ringing.npz: the response accel[:, 1] has not decayed")
+    assert warning.startswith("the response accel[:, 1] has not decayed by the end of the record")
     assert warning.endswith("frequency-domain integration leaks") and "\n" not in warning
     assert io.check_decayed(ringing, threshold=0.99) is None
     with pytest.raises(OptionError, match="outside"):
