@@ -26,7 +26,7 @@ from nlrdm.library import (
 )
 from nlrdm.model import ModalEquation
 from nlrdm.regression import RegressionProblem, Selection, nmse, split_half
-from nlrdm.search import SearchResult, branch_and_bound_search, exhaustive_search
+from nlrdm.search import SearchResult, exhaustive_search
 from nlrdm.simulate import simulate_equation
 from nlrdm.transform import band_limit, integrate_fd, response_window
 
@@ -199,6 +199,8 @@ def search(problem: RegressionProblem) -> SearchResult:
     """The exact structure search: enumeration, or branch and bound for large libraries."""
     if problem.n_candidates <= MAX_EXHAUSTIVE:
         return exhaustive_search(problem)
+    from nlrdm.search import branch_and_bound_search
+
     return branch_and_bound_search(problem, max_size=8)
 
 

@@ -1,0 +1,84 @@
+"""The nonlinear stage end to end on records from known sparse modal equations."""
+
+import numpy as np
+import pytest
+
+from nlrdm.errors import OptionError
+from nlrdm.identify import identify, modal_states, responding_modes
+from nlrdm.io import ModalRecord
+from nlrdm.library import encode, parse_term
+from nlrdm.signals import burst_sine
+from nlrdm.simulate import simulate_modal
+
+FS = 1024.0
+MASS = np.array([2.0, 2.36])
+FREQ = np.array([14.45, 17.42])
+ZETA = np.array([0.005, 0.0049])
+OMEGA = 2 * np.pi * FREQ
+K = MASS * OMEGA**2
+C = 2 * ZETA * OMEGA * MASS
+NAMES = ["p1^3", "p1^2*p2", "p2^3"]
+TRUTH = np.array([[3.4e8, 1.0e9, 0.0], [0.5e8, 0.0, 1.1e9]])
+
+
+def _record(amplitude=2.0, leak=0.3, with_states=True, noise=0.0, seed=0):
+    t = np.arange(0.0, 12.0, 1 / FS)
+    drive = burst_sine(t, FREQ[0], amplitude, 2.0, 5.0, 6.0)
+    force = np.column_stack([drive, leak * drive])
+    response = simulate_modal(MASS, C, K, encode([parse_term(n) for n in NAMES]), TRUTH, force,
+                              1 / FS, substeps=8)
+    accel = response.a + noise * np.std(response.a, axis=0) * np.random.default_rng(seed).normal(
+        size=response.a.shape)
+    states = dict(disp=response.p, vel=response.v) if with_states else {}
+    return ModalRecord(t=t, force=force, accel=accel, mass=MASS, mode=1, **states)
+
+
+def test_noise_free_states_give_exact_terms_and_coefficients():
+    equation = identify(_record(), modes=(1, 2)).equation
+    assert set(equation.terms) == {"p1^3", "p1^2*p2"}
+    np.testing.assert_allclose(equation.terms["p1^3"], 3.4e8, rtol=1e-6)
+    np.testing.assert_allclose(equation.terms["p1^2*p2"], 1.0e9, rtol=1e-6)
+    np.testing.assert_allclose([equation.c, equation.k], [C[0], K[0]], rtol=1e-6)
+    assert equation.validation["nmse_equation"] < 1e-8
+
+
+def test_integrated_accelerations_give_coefficients_close_to_truth():
+    """Frequency-domain integration of accelerations only (the paper's way) with 0.5 % noise."""
+    equation = identify(_record(with_states=False, noise=0.005), modes=(1, 2)).equation
+    assert "p1^3" in equation.terms
+    np.testing.assert_allclose(equation.terms["p1^3"], 3.4e8, rtol=0.05)
+    np.testing.assert_allclose(equation.k, K[0], rtol=0.01)
+    np.testing.assert_allclose(equation.c, C[0], rtol=0.05)
+    assert equation.validation["nmse_simulation"] < 1.0
+
+
+def test_linear_system_gives_no_nonlinear_terms_and_table1_parameters():
+    """Invariant: a linear record (tiny amplitude) has a restoring force of about zero."""
+    equation = identify(_record(amplitude=0.01, with_states=False), modes=(1, 2)).equation
+    assert equation.terms == {}
+    np.testing.assert_allclose(equation.k, K[0], rtol=1e-3)
+    np.testing.assert_allclose(equation.frequency_hz, FREQ[0], rtol=1e-3)
+
+
+def test_same_seed_same_numbers_other_seed_other_split():
+    record = _record(with_states=False, noise=0.01)
+    first, again = identify(record, modes=(1, 2), seed=3), identify(record, modes=(1, 2), seed=3)
+    assert first.equation.to_dict() == again.equation.to_dict()
+    other = identify(record, modes=(1, 2), seed=4)
+    assert not np.array_equal(first.problem.train, other.problem.train)
+
+
+def test_responding_modes_and_validity_range_follow_the_data():
+    assert responding_modes(modal_states(_record(leak=0.0)), 1) == (1,)
+    assert responding_modes(modal_states(_record(leak=2.0, amplitude=1.0)), 1) == (1, 2)
+    record = _record()
+    states = modal_states(record)
+    equation = identify(record, modes=(1, 2)).equation
+    low, high = equation.validity["p1"]
+    assert low < 0 < high
+    assert high == pytest.approx(np.abs(states.p_band[states.window, 0]).max(), rel=0.05)
+
+
+def test_appropriated_mode_must_be_retained():
+    with pytest.raises(OptionError, match="must include"):
+        identify(_record(), modes=(2,))
