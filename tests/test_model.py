@@ -79,7 +79,7 @@ def test_coupled_eq15_beyond_its_validity_is_reported_unstable_not_nan():
     fs = 1024.0
     t = np.arange(0, 5, 1 / fs)
     force = np.zeros((len(t), 3))
-    force[:, 0] = 3 * np.sin(2 * np.pi * 14.45 * t)
+    force[:, 0] = 10 * np.sin(2 * np.pi * 14.45 * t)
     force[:, 1:] = np.outer(force[:, 0], [0.1, 0.05])  # leakage of an imperfect appropriation
     model = ExtendedModalModel((
         _paper_mode1(),
