@@ -59,7 +59,7 @@ class PhysicalRecord:
     force : ndarray, shape (N, S)
         Shaker forces, N; not all constant.
     accel : ndarray, shape (N, n_sensors)
-        Accelerations, m/s².
+        Accelerations, m/s²; not all constant.
     shaker_sensor : ndarray of int, shape (S,)
         0-based index of the sensor collocated with each shaker (driving points); distinct.
     source : str
@@ -78,8 +78,9 @@ class PhysicalRecord:
         force = _samples(self.force, "force", "(N, n_shakers)", t.size, src)
         accel = _samples(self.accel, "accel", "(N, n_sensors)", t.size, src)
         sensors = _indices(self.shaker_sensor, force.shape[1], accel.shape[1], src)
-        if all(_is_constant(column) for column in force.T):
-            raise RecordError(f"{src}: 'force' is zero or constant on every shaker")
+        for key, array, channel in (("force", force, "shaker"), ("accel", accel, "sensor")):
+            if all(_is_constant(column) for column in array.T):
+                raise RecordError(f"{src}: '{key}' is zero or constant on every {channel}")
         for name, value in (("t", t), ("force", force), ("accel", accel),
                             ("shaker_sensor", sensors)):
             object.__setattr__(self, name, value)
@@ -101,7 +102,8 @@ class ModalRecord:
     force : ndarray, shape (N, R)
         Modal forces, N; the appropriated mode's column is not constant.
     accel : ndarray, shape (N, R)
-        Modal accelerations (m/s² per unit modal scaling).
+        Modal accelerations (m/s² per unit modal scaling); the appropriated mode's column is not
+        constant.
     mass : ndarray, shape (R,)
         Modal masses, kg, > 0.
     mode : int
@@ -133,9 +135,10 @@ class ModalRecord:
         for key in MODAL_OPTIONAL_KEYS:
             value = getattr(self, key)
             checked[key] = None if value is None else _modal_samples(value, key, force.shape, src)
-        if _is_constant(force[:, checked["mode"] - 1]):
-            raise RecordError(f"{src}: 'force' of the appropriated mode {checked['mode']} is "
-                              "zero or constant")
+        for key in ("force", "accel"):
+            if _is_constant(checked[key][:, checked["mode"] - 1]):
+                raise RecordError(f"{src}: '{key}' of the appropriated mode {checked['mode']} is "
+                                  "zero or constant")
         for name, value in checked.items():
             object.__setattr__(self, name, value)
 
@@ -352,7 +355,7 @@ def read_physical(path: PathLike, *, shaker_sensor: Sequence[int] | None = None
     ----------
     path : str or PathLike
         ``.npz`` (keys exactly t, force, accel, shaker_sensor), ``.csv``/``.txt`` or
-        ``.uff``/``.unv``.
+        ``.uff``/``.unv`` (conventions in :mod:`nlrdm.formats`).
     shaker_sensor : sequence of int, optional
         0-based sensor of each shaker; overrides the file's (needed for a CSV without a
         ``# shaker_sensor:`` line, or a UFF file whose channels are not collocated by node).
@@ -381,7 +384,8 @@ def read_modal(path: PathLike, *, mass: Sequence[float] | None = None,
     Parameters
     ----------
     path : str or PathLike
-        ``.npz`` (keys t, force, accel, mass, mode, optionally disp, vel) or ``.csv``/``.txt``.
+        ``.npz`` (keys t, force, accel, mass, mode, optionally disp, vel) or ``.csv``/``.txt``
+        (convention in :mod:`nlrdm.formats`).
     mass : sequence of float, optional
         Modal masses, kg (R,); override the file's.
     mode : int, optional

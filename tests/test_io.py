@@ -54,7 +54,7 @@ def _save_npz(path: Path, **arrays: object) -> Path:
 
 def test_record_arrays_are_read_only_float64_copies():
     force = np.ones((N, 1)) * np.arange(N)[:, None]
-    record = io.PhysicalRecord(np.arange(N) / FS, force.astype(int), np.zeros((N, 2)), [1])
+    record = io.PhysicalRecord(np.arange(N) / FS, force.astype(int), np.hstack([force, force]), [1])
     force[0, 0] = 99.0
     assert record.force.dtype == np.float64 and record.force[0, 0] == 0.0
     assert record.shaker_sensor.dtype == np.int64
@@ -250,6 +250,7 @@ BAD_NPZ = {
                    "shaker_sensor": GOOD_P["shaker_sensor"]}, "'t' has 10 samples, at least 32"),
     "zero force": (_with(GOOD_P, force=np.zeros((N, 2))), "'force' is zero or constant"),
     "constant force": (_with(GOOD_P, force=np.full((N, 2), 3.0)), "zero or constant"),
+    "zero accel": (_with(GOOD_P, accel=np.zeros((N, 4))), "'accel' is zero or constant on every"),
     "sensor out of range": (_with(GOOD_P, shaker_sensor=np.array([0, 4])),
                             "'shaker_sensor' 4 is not a sensor index in 0..3"),
     "sensor negative": (_with(GOOD_P, shaker_sensor=np.array([-1, 2])), "'shaker_sensor' -1"),
@@ -267,7 +268,10 @@ BAD_NPZ = {
     "modal force of mode constant": (
         _with(GOOD_M, force=np.column_stack([GOOD_M["force"][:, 0], np.zeros(N),
                                              GOOD_M["force"][:, 2]])),
-        "appropriated mode 2 is zero or constant"),
+        "'force' of the appropriated mode 2 is zero or constant"),
+    "modal accel of mode zero": (
+        _with(GOOD_M, accel=GOOD_M["accel"] * np.array([1.0, 0.0, 1.0])),
+        "'accel' of the appropriated mode 2 is zero or constant"),
 }
 
 
@@ -482,7 +486,7 @@ def test_check_decayed_warns_only_for_a_response_that_has_not_died_out():
 
 # ---------------------------------------------------------------------------- property tests
 
-FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
+FUZZ = settings(max_examples=150, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])
 
