@@ -15,7 +15,6 @@ Two uses of pysindy:
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
 from time import perf_counter
 
 import numpy as np
@@ -210,6 +209,8 @@ def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.nda
                           f"known: {', '.join(DIFFERENTIATION)}")
     if not 1 <= mode <= p.shape[1]:
         raise OptionError(f"mode {mode} is not among the {p.shape[1]} modes of p")
+    if not set(problem.forced_names) <= {"c", "k"}:
+        raise OptionError(f"pysindy's model reads back c and k only, not {problem.forced_names}")
     names = [f"p{j + 1}" for j in range(p.shape[1])] + [f"v{mode}"]
     x = np.column_stack([p, v[:, mode - 1]])
     method = (ps.FiniteDifference() if differentiation == "finite"
@@ -239,7 +240,9 @@ def _fit_sindy(data: tuple, threshold: float, degree: int) -> ps.SINDy:
     """One pysindy SINDy fit of the training rows (derivatives already taken on the record)."""
     x, t, x_dot, u, names = data
     model = ps.SINDy(
-        optimizer=ps.STLSQ(threshold=threshold, alpha=0.0, normalize_columns=True, max_iter=100),
+        # alpha=0: each STLSQ pass is least squares on its support, so unbiasing is a no-op
+        optimizer=ps.STLSQ(threshold=threshold, alpha=0.0, normalize_columns=True, max_iter=100,
+                           unbias=False),
         feature_library=ps.PolynomialLibrary(degree=degree, include_bias=False),
     )
     with warnings.catch_warnings():
@@ -269,7 +272,7 @@ def _read_back(model: ps.SINDy, mass: float, mode: int,
     for feature, xi in zip(model.get_feature_names(), row, strict=True):
         if xi == 0.0:
             continue
-        name = _our_name(feature, problem.names)
+        name = _our_name(feature)
         if feature == "f":
             force_coefficient = float(xi)
         elif name in linear:
@@ -279,7 +282,7 @@ def _read_back(model: ps.SINDy, mass: float, mode: int,
         else:
             unmapped[feature] = -mass * float(xi)
     columns = tuple(sorted(candidates))
-    forced = [linear[f"v{mode}"] if n == "c" else linear[f"p{mode}"] for n in problem.forced_names]
+    forced = [linear[{"c": f"v{mode}", "k": f"p{mode}"}[name]] for name in problem.forced_names]
     coefficients = np.array(forced + [candidates[j] for j in columns])
     extra = {"unmapped": unmapped, "n_nonzero": int(np.count_nonzero(row)),
              "force_coefficient_times_mass": mass * force_coefficient,
@@ -288,8 +291,11 @@ def _read_back(model: ps.SINDy, mass: float, mode: int,
     return columns, coefficients, extra
 
 
-def _our_name(feature: str, known: Sequence[str]) -> str:
-    """pysindy's feature name (``"p1^2 p2"``) in our grammar (``"p1^2*p2"``), if it is a term."""
-    if "f" in feature.split(" ") or any(part.startswith("f^") for part in feature.split(" ")):
+def _our_name(feature: str) -> str:
+    """pysindy's feature name (``"p1^2 p2"``) in our grammar (``"p1^2*p2"``).
+
+    Products with the force input ``f`` are not terms of ours and come back unchanged.
+    """
+    if any(part == "f" or part.startswith("f^") for part in feature.split(" ")):
         return feature
     return parse_term(feature.replace(" ", "*")).name
