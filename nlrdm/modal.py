@@ -122,8 +122,11 @@ class Residues:
         Poles (rad/s).
     residue : ndarray, shape (n, n_sensors, S) complex
         Receptance residues ``A`` of ``A / (i w - lambda) + conj(A) / (i w - conj(lambda))``.
-    lower, upper : ndarray, shape (n_sensors, S)
-        Lower (accelerance constant, 1/kg) and upper (receptance constant, m/N) residuals.
+    lower : ndarray, shape (2, n_sensors, S)
+        Lower residuals: accelerance constant (1/kg, modes far below the band, e.g. rigid-body
+        mass lines) and its first correction ``/ w^2`` (rad^2/s^2/kg, modes below but not far).
+    upper : ndarray, shape (n_sensors, S)
+        Upper residual: receptance constant (m/N, modes above the band).
     """
 
     pole: np.ndarray
@@ -134,17 +137,20 @@ class Residues:
     def synthesize(self, freq_hz: np.ndarray) -> np.ndarray:
         """Accelerance (F, n_sensors, S) of the fitted model."""
         basis = _basis(2 * np.pi * np.asarray(freq_hz), self.pole)
-        coef = np.concatenate([self.residue.real, self.residue.imag,
-                               self.lower[None], self.upper[None]])
+        coef = np.concatenate([self.residue.real, self.residue.imag, self.lower,
+                               self.upper[None]])
         return np.einsum("fk,kos->fos", basis, coef)
 
 
 def lsfd(frf: FRF, poles: np.ndarray, band_hz: tuple[float, float]) -> Residues:
     """Least-squares frequency-domain residues at every sensor and shaker, poles fixed.
 
-    The accelerance model is ``-w^2 [sum_r A_r/(iw - l_r) + conj(A_r)/(iw - conj l_r) + UR] + LR``
-    (real residuals LR, UR); it is linear in ``Re A, Im A, LR, UR``, so one real least-squares
-    solve with every FRF as a right-hand side.
+    The accelerance model is
+    ``-w^2 [sum_r A_r/(iw - l_r) + conj(A_r)/(iw - conj l_r) + UR] + LR0 + LR1 / w^2``
+    (real residuals); it is linear in ``Re A, Im A, LR0, LR1, UR``, so one real least-squares
+    solve with every FRF as a right-hand side. ``LR1`` is the next term of a mode below the band,
+    ``-w^2 / (w_r^2 - w^2) = 1 + w_r^2 / w^2 + ...``: rigid-body modes at 20 % of mode 1 are not
+    pure mass lines there.
 
     Parameters
     ----------
@@ -159,7 +165,7 @@ def lsfd(frf: FRF, poles: np.ndarray, band_hz: tuple[float, float]) -> Residues:
     Residues
     """
     sub = frf.band(band_hz)
-    basis = _basis(2 * np.pi * sub.freq_hz, poles)                       # (F, 2n+2)
+    basis = _basis(2 * np.pi * sub.freq_hz, poles)                       # (F, 2n+3)
     n_f, n_out, n_in = sub.H.shape
     A = np.vstack([basis.real, basis.imag])
     scale = np.linalg.norm(A, axis=0)
@@ -168,25 +174,27 @@ def lsfd(frf: FRF, poles: np.ndarray, band_hz: tuple[float, float]) -> Residues:
     coef = np.linalg.lstsq(A / scale, b, rcond=None)[0] / scale[:, None]
     coef = coef.reshape(-1, n_out, n_in)
     n = poles.size
-    return Residues(np.asarray(poles), coef[:n] + 1j * coef[n:2 * n], coef[2 * n], coef[2 * n + 1])
+    return Residues(np.asarray(poles), coef[:n] + 1j * coef[n:2 * n], coef[2 * n:2 * n + 2],
+                    coef[2 * n + 2])
 
 
 def _basis(omega: np.ndarray, poles: np.ndarray) -> np.ndarray:
-    """Accelerance basis (F, 2n+2): Re-residue, Im-residue columns per mode, then LR, UR."""
+    """Accelerance basis (F, 2n+3): Re-residue, Im-residue columns per mode, LR0, LR1, UR."""
     jw = 1j * omega[:, None]
     first, second = 1.0 / (jw - poles[None]), 1.0 / (jw - np.conj(poles)[None])
     acc = -(omega[:, None] ** 2)
     return np.hstack([acc * (first + second), acc * 1j * (first - second),
-                      np.ones((omega.size, 1)), acc])
+                      np.ones((omega.size, 1)), -1.0 / acc, acc])
 
 
-def real_modes(res: Residues, shaker_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Real unit-maximum shapes and modal masses from LSFD residues.
+def real_modes(res: Residues, shaker_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                   np.ndarray]:
+    """Real unit-maximum shapes, modal masses and realness from LSFD residues.
 
     For a real mode ``2 i w_d A_oi = phi_o phi_si / m`` (``w_d = Im lambda``). The shape is the
     dominant left singular vector of ``2 i w_d A`` (n_sensors x S), turned to its best real phase
     (the angle maximising the norm of the real part) and its real part kept; the modal mass is
-    the least-squares ``m`` in ``Q_oi = phi_o phi_si / m`` over all sensors and shakers, i.e.
+    the least-squares ``m`` in ``Re(Q_oi) = phi_o phi_si / m`` over all sensors and shakers, i.e.
     scaled by the driving-point shape values.
 
     Parameters
@@ -199,26 +207,28 @@ def real_modes(res: Residues, shaker_sensor: np.ndarray) -> tuple[np.ndarray, np
     -------
     shapes : ndarray, shape (n_sensors, n)
     modal_mass : ndarray, shape (n,)
+        Negative for residues inconsistent with a real mode (a spurious pole).
+    realness : ndarray, shape (n,)
+        ``|Re psi|^2 / |psi|^2`` of the turned complex shape (1: a real normal mode; near 0.5 a
+        shape of random phases) -- the modal phase collinearity of the shape.
     """
     n_out = res.residue.shape[1]
     if np.any(shaker_sensor < 0) or np.any(shaker_sensor >= n_out):
         raise RecordError(f"shaker_sensor {shaker_sensor.tolist()} outside 0..{n_out - 1}")
-    shapes, masses = [], []
+    shapes, masses, realness = [], [], []
     for pole, A in zip(res.pole, res.residue, strict=True):
         Q = 2j * pole.imag * A
         u = np.linalg.svd(Q)[0][:, 0]
-        phi = (u * np.exp(-0.5j * np.angle(np.sum(u**2)))).real
-        phi /= np.abs(phi).max()
+        psi = u * np.exp(-0.5j * np.angle(np.sum(u**2)))
+        phi = psi.real / np.abs(psi.real).max()
         at_shaker = phi[shaker_sensor[0]]
         phi *= np.sign(at_shaker if abs(at_shaker) > 1e-3 else phi[np.argmax(np.abs(phi))])
         outer = np.outer(phi, phi[shaker_sensor])
         inv_mass = np.sum(Q.real * outer) / np.sum(outer**2)
-        if inv_mass <= 0:
-            raise IdentificationError(f"mode at {abs(pole) / 2 / np.pi:.3f} Hz has a negative "
-                                      f"modal mass (residues inconsistent with a real mode)")
         shapes.append(phi)
-        masses.append(1.0 / inv_mass)
-    return np.array(shapes).T, np.array(masses)
+        masses.append(1.0 / inv_mass if inv_mass != 0 else -np.inf)
+        realness.append(np.sum(psi.real**2) / np.sum(np.abs(psi) ** 2))
+    return np.array(shapes).T, np.array(masses), np.array(realness)
 
 
 def default_band(frf: FRF, floor: float = 1e-3, margin: float = 0.05) -> tuple[float, float]:
@@ -261,19 +271,63 @@ def estimate_modal_model(records: Sequence[TimeRecord], band_hz: tuple[float, fl
 
 def modal_model_from_frf(frf: FRF, shaker_sensor: np.ndarray,
                          band_hz: tuple[float, float] | None = None, n_modes: int | None = None,
-                         max_order: int = 30) -> ModalModel:
-    """:func:`estimate_modal_model` from an FRF matrix already estimated."""
+                         max_order: int = 30, min_realness: float = 0.8) -> ModalModel:
+    """:func:`estimate_modal_model` from an FRF matrix already estimated.
+
+    Candidate poles whose LSFD shapes are not real normal modes (realness below
+    ``min_realness`` or a non-positive modal mass) are dropped as spurious, and so are heavily
+    damped poles shadowing a lightly damped one (:func:`_shadowed`); the rest are refitted. With
+    ``n_modes`` the most persistent of the remaining candidates are kept.
+    """
     band = default_band(frf) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
     if not 0 < band[0] < band[1]:
         raise OptionError(f"band {band_hz} Hz must satisfy 0 < low < high")
     if n_modes is not None and n_modes < 1:
         raise OptionError(f"n_modes {n_modes} must be at least 1")
-    poles = pick_poles(stabilization_diagram(frf, band, max_order), n_modes)
-    shapes, mass = real_modes(lsfd(frf, poles, band), shaker_sensor)
-    freq = np.abs(poles) / (2 * np.pi)
-    patterns = np.array([force_pattern(frf, f, search_hz=0.01 * f) for f in freq]).T
-    return ModalModel(freq, -poles.real / np.abs(poles), mass, shapes, shapes[shaker_sensor],
-                      patterns)
+    picked = pick_poles(stabilization_diagram(frf, band, max_order))
+    _, mass, realness = real_modes(lsfd(frf, picked.pole, band), shaker_sensor)
+    picked = picked.keep((realness >= min_realness) & (mass > 0))
+    picked = picked.keep(~_shadowed(picked.pole))
+    if n_modes is not None:
+        if picked.pole.size < n_modes:
+            raise IdentificationError(f"found {picked.pole.size} modes in {band} Hz, asked for "
+                                      f"{n_modes}")
+        top = np.zeros(picked.pole.size, dtype=bool)
+        top[np.argsort(-picked.persistence, kind="stable")[:n_modes]] = True
+        picked = picked.keep(top)
+    if picked.pole.size == 0:
+        raise IdentificationError(f"no real normal mode found in {band} Hz")
+    res = lsfd(frf, picked.pole, band)
+    shapes, mass, _ = real_modes(res, shaker_sensor)
+    if np.any(mass <= 0):
+        raise IdentificationError(f"modes at {picked.freq_hz[mass <= 0].round(3).tolist()} Hz "
+                                  f"have non-positive modal masses")
+    patterns = np.array([_appropriation(res, f) for f in picked.freq_hz]).T
+    return ModalModel(picked.freq_hz, -picked.pole.real / np.abs(picked.pole), mass, shapes,
+                      shapes[shaker_sensor], patterns)
+
+
+def _appropriation(res: Residues, freq_hz: float, n_lines: int = 401) -> np.ndarray:
+    """MMIF force pattern (S,) at the MMIF minimum within 1 % of ``freq_hz``, on the FRF matrix
+    regenerated from the LSFD fit (measurement noise on single lines averaged out)."""
+    grid = np.linspace(0.99 * freq_hz, 1.01 * freq_hz, n_lines)
+    H = res.synthesize(grid)
+    fitted = FRF(grid, H, np.ones(H.shape[:2]), np.ones(grid.size), 1)
+    return force_pattern(fitted, freq_hz, search_hz=0.01 * freq_hz)
+
+
+def _shadowed(poles: np.ndarray, ratio: float = 3.0) -> np.ndarray:
+    """Poles (n,) lying over a ``ratio`` times less damped pole within their own bandwidth.
+
+    Such a pole is the model absorbing a distortion of the lighter mode's peak (measurement
+    or discretisation error), not a second mode: two modes that close could not be told apart
+    with the lighter one's resolution anyway. Bandwidth: ``|f_i - f_j| < 2 zeta_i f_i``.
+    """
+    f = np.abs(poles)
+    zeta = -poles.real / f
+    near = np.abs(f[:, None] - f[None, :]) < 2 * zeta[:, None] * f[:, None]
+    lighter = zeta[None, :] * ratio < zeta[:, None]
+    return np.any(near & lighter, axis=1)
 
 
 def _shaker_sensor(records: Sequence[TimeRecord]) -> np.ndarray:

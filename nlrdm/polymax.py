@@ -96,25 +96,48 @@ def stabilization_diagram(frf: FRF, band_hz: tuple[float, float], max_order: int
                          code, (float(band_hz[0]), float(band_hz[1])))
 
 
-def pick_poles(stab: Stabilization, n_modes: int | None = None, min_share: float = 0.3,
-               freq_tol: float = FREQ_TOL, min_code: int = 2) -> np.ndarray:
-    """Physical poles: clusters of stable poles that persist over the model orders.
+@dataclass(frozen=True)
+class PickedPoles:
+    """Candidate physical poles from a stabilization diagram.
 
-    Poles with stability code ``min_code`` or more are grouped by frequency (relative tolerance
-    ``freq_tol``); a cluster is a mode if it appears at ``min_share`` of the orders or more
-    (or, with ``n_modes``, the
-    ``n_modes`` most persistent clusters). Each mode's pole is the median frequency and damping
-    of its cluster's upper half of orders, where the estimates have converged.
+    Attributes
+    ----------
+    pole : ndarray, shape (n,) complex
+        Poles ``lambda`` (rad/s), ascending frequency.
+    persistence : ndarray, shape (n,) int
+        Number of model orders at which each pole's cluster appears.
+    """
+
+    pole: np.ndarray
+    persistence: np.ndarray
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        """Undamped natural frequencies (Hz), shape (n,)."""
+        return np.abs(self.pole) / (2 * np.pi)
+
+    def keep(self, mask: np.ndarray) -> PickedPoles:
+        """The candidates where ``mask`` (n,) is true."""
+        return PickedPoles(self.pole[mask], self.persistence[mask])
+
+
+def pick_poles(stab: Stabilization, min_share: float = 0.3, freq_tol: float = FREQ_TOL,
+               damp_tol: float = 0.25, min_code: int = 2) -> PickedPoles:
+    """Candidate physical poles: clusters of stable poles that persist over the model orders.
+
+    Poles with stability code ``min_code`` or more are grouped, order by order, with the
+    cluster whose latest pole is within ``freq_tol`` in frequency and ``damp_tol`` in damping
+    (relative), at most one pole per order; a cluster is a candidate if it appears at
+    ``min_share`` of the orders or more. Its pole is the median frequency and damping over the
+    upper half of its orders, where the estimates have converged.
 
     Parameters
     ----------
     stab : Stabilization
-    n_modes : int, optional
-        Number of modes to keep (the most persistent); default all that pass ``min_share``.
     min_share : float
-        Fraction of the orders a cluster must appear in.
-    freq_tol : float
-        Relative frequency tolerance of a cluster.
+        Fraction of the orders a cluster must appear in (at least 3 orders).
+    freq_tol, damp_tol : float
+        Relative frequency and damping tolerances of a cluster.
     min_code : int
         Least stability code counted (2: frequency and damping stable). Vector stability (3)
         is not required by default: with (nearly) noise-free data the over-parametrised
@@ -123,25 +146,21 @@ def pick_poles(stab: Stabilization, n_modes: int | None = None, min_share: float
 
     Returns
     -------
-    ndarray, shape (n,) complex
-        Poles ``lambda`` (rad/s), ascending frequency.
+    PickedPoles
     """
     stable = np.flatnonzero(stab.stability >= min_code)
     if stable.size == 0:
         raise IdentificationError(f"no stable poles in {stab.band_hz} Hz")
-    clusters = _clusters(stab.freq_hz[stable], freq_tol)
+    members = _clusters(stab, stable, freq_tol, damp_tol)
     n_orders = np.unique(stab.order).size
-    members = [stable[c] for c in clusters]
-    persistence = np.array([np.unique(stab.order[m]).size for m in members])
-    if n_modes is None:
-        chosen = np.flatnonzero(persistence >= max(3, min_share * n_orders))
-    else:
-        chosen = np.argsort(-persistence, kind="stable")[:n_modes]
-    if chosen.size == 0 or (n_modes is not None and chosen.size < n_modes):
-        raise IdentificationError(f"found {chosen.size} persistent modes in {stab.band_hz} Hz, "
-                                  f"asked for {n_modes}")
+    persistence = np.array([m.size for m in members])
+    chosen = np.flatnonzero(persistence >= max(3, min_share * n_orders))
+    if chosen.size == 0:
+        raise IdentificationError(f"no pole persists over {min_share:.0%} of the orders in "
+                                  f"{stab.band_hz} Hz")
     poles = np.array([_cluster_pole(stab, members[c]) for c in chosen])
-    return poles[np.argsort(np.abs(poles))]
+    order = np.argsort(np.abs(poles))
+    return PickedPoles(poles[order], persistence[chosen][order])
 
 
 def _cluster_pole(stab: Stabilization, idx: np.ndarray) -> complex:
@@ -153,18 +172,24 @@ def _cluster_pole(stab: Stabilization, idx: np.ndarray) -> complex:
     return complex(-zeta * omega, omega * np.sqrt(1 - zeta**2))
 
 
-def _clusters(freq: np.ndarray, tol: float) -> list[np.ndarray]:
-    """Indices of ``freq`` grouped so that neighbours within ``tol`` (relative) share a group."""
-    order = np.argsort(freq)
-    groups, current = [], [order[0]]
-    for i in order[1:]:
-        if freq[i] - freq[current[-1]] <= tol * freq[i]:
-            current.append(i)
+def _clusters(stab: Stabilization, idx: np.ndarray, freq_tol: float,
+              damp_tol: float) -> list[np.ndarray]:
+    """Pole indices grouped into clusters that track one pole through increasing order."""
+    clusters: list[list[int]] = []
+    for i in idx[np.argsort(stab.order[idx], kind="stable")]:
+        f, z, o = stab.freq_hz[i], stab.zeta[i], stab.order[i]
+        best, best_df = None, np.inf
+        for c in clusters:
+            last = c[-1]
+            df = abs(stab.freq_hz[last] - f)
+            if (stab.order[last] < o and df <= freq_tol * f and df < best_df
+                    and abs(stab.zeta[last] - z) <= damp_tol * stab.zeta[last]):
+                best, best_df = c, df
+        if best is None:
+            clusters.append([i])
         else:
-            groups.append(np.array(current))
-            current = [i]
-    groups.append(np.array(current))
-    return groups
+            best.append(i)
+    return [np.array(c) for c in clusters]
 
 
 def _normal_blocks(frf: FRF, dt: float, p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -212,7 +237,7 @@ def _block_row(alpha: np.ndarray, p: int, n_in: int) -> np.ndarray:
 
 
 def _stability(lam: np.ndarray, vec: np.ndarray, previous) -> np.ndarray:
-    """Stability code of each pole against the nearest pole of the previous order."""
+    """Stability code of each pole against the previous order's nearest pole (complex plane)."""
     code = np.zeros(lam.size, dtype=int)
     if previous is None or previous[0].size == 0:
         return code
@@ -220,7 +245,7 @@ def _stability(lam: np.ndarray, vec: np.ndarray, previous) -> np.ndarray:
     f, f0 = np.abs(lam), np.abs(prev_lam)
     z, z0 = -lam.real / f, -prev_lam.real / f0
     for i in range(lam.size):
-        j = int(np.argmin(np.abs(f0 - f[i])))
+        j = int(np.argmin(np.abs(prev_lam - lam[i])))
         if abs(f0[j] - f[i]) > FREQ_TOL * f[i]:
             continue
         code[i] = 1
