@@ -1,0 +1,588 @@
+"""Where an identified modal equation fails, and which physical effect it is missing (issue 6).
+
+Two questions, answered on the same data and the same random half split as the identification:
+
+1. **Where does it fail?** The residual of Eq. 10 (measured minus fitted restoring force) over
+   time, with the worst windows classified by the force envelope (ramp-up, steady, decay), over
+   the (p_r, v_r) plane, and binned against amplitude and velocity (:func:`compare`).
+2. **What is missing?** Every effect of the catalog (:data:`nlrdm.library.EFFECTS`) not yet in
+   the model is tried: its terms are added to the model's terms, refitted on the training half
+   and scored on the validation half (equation error: cheap and exact). Effects with a free
+   parameter (friction smoothing, freeplay gap) have it estimated by the same score.
+
+The rule that makes a suspect *confident*: it must cut the validation NMSE by at least
+``RULE_RELATIVE`` (20 %) relative, and by more than ``RULE_FLOOR_FACTOR`` times the noise floor.
+The floor is what chance buys: the cut obtained by adding the same columns circularly shifted in
+time (``PLACEBO_SHIFTS``), which keeps their spectra and destroys their relation to the residual.
+When no effect passes, the verdict is ``"nothing missing"`` and nothing is suggested.
+
+:func:`ladder` climbs from Eq. 14's cubic library: diagnose, accept the confident top suspect,
+refit with ``identify(..., add=[...])``, repeat.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from nlrdm.errors import IdentificationError, OptionError
+from nlrdm.identify import (
+    ModalStates,
+    identify,
+    modal_states,
+    regression_problem,
+    responding_modes,
+    simulation_scores,
+)
+from nlrdm.io import ModalRecord
+from nlrdm.library import (
+    EFFECTS,
+    Term,
+    build_library,
+    candidate_parameters,
+    effect,
+    effect_of,
+    evaluate,
+    parse_term,
+)
+from nlrdm.model import ModalEquation
+from nlrdm.regression import RegressionProblem, Selection
+from nlrdm.transform import band_limit
+
+RULE_RELATIVE = 0.2
+"""A confident suspect cuts the validation NMSE by at least this fraction of it."""
+RULE_FLOOR_FACTOR = 3.0
+"""... and by more than this many times the noise floor (the placebo columns' best cut)."""
+PLACEBO_SHIFTS = (0.19, 0.43, 0.71)
+"""Circular shifts of the placebo columns, as fractions of the fitted window."""
+IDENTIFIABLE_SHARE = 1e-6
+"""A band-limited column below this share of its raw norm carries nothing the data can see."""
+WINDOW_PERIODS = 4
+"""Length of the residual windows, in periods of the mode's linear frequency."""
+N_BINS = 12
+"""Bins of the residual profiles against amplitude and velocity."""
+
+
+@dataclass(frozen=True)
+class Suspect:
+    """One catalog effect tried as the missing one.
+
+    Parameters
+    ----------
+    effect : str
+        Effect name (DESIGN.md).
+    terms : tuple of str
+        The terms added to the model's terms.
+    nmse_after : float
+        Validation NMSE (%, equation error) of the model with these terms, refitted.
+    meaning : str
+        The effect in words (from the catalog).
+    floor : float
+        Noise floor (NMSE %): the largest cut the same columns give when shifted in time.
+    confident : bool
+        Whether the effect passes the rule (see the module docstring).
+    parameter : float or None
+        Estimated free parameter (friction smoothing m/s, gap half-width m), if any.
+    """
+
+    effect: str
+    terms: tuple[str, ...]
+    nmse_after: float
+    meaning: str
+    floor: float
+    confident: bool
+    parameter: float | None = None
+
+    def to_dict(self) -> dict:
+        """JSON form; ``parameter`` only for effects that have one."""
+        out = {"effect": self.effect, "terms": list(self.terms), "nmse_after": self.nmse_after,
+               "meaning": self.meaning, "floor": self.floor, "confident": self.confident}
+        if self.parameter is not None:
+            out["parameter"] = self.parameter
+        return out
+
+
+@dataclass(frozen=True)
+class Window:
+    """A stretch of the fitted record where the residual is large.
+
+    Parameters
+    ----------
+    start_s, end_s : float
+        Time span (s).
+    phase : str
+        ``"ramp-up"``, ``"steady"`` or ``"decay"``, from the force envelope.
+    share : float
+        RMS residual in the window over the RMS restoring force of the whole fit.
+    """
+
+    start_s: float
+    end_s: float
+    phase: str
+    share: float
+
+
+@dataclass(frozen=True)
+class Profile:
+    """RMS residual binned against one state (amplitude or velocity).
+
+    Parameters
+    ----------
+    centers : ndarray, shape (n_bins,)
+        Bin centres (m or m/s).
+    rms : ndarray, shape (n_bins,)
+        RMS residual (N) in each bin, NaN where a bin holds fewer than 10 samples.
+    """
+
+    centers: np.ndarray
+    rms: np.ndarray
+
+    def to_dict(self) -> dict:
+        """JSON form; empty bins become None."""
+        return {"centers": self.centers.tolist(),
+                "rms": [None if np.isnan(x) else float(x) for x in self.rms]}
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The model against the measurement on the fitted window.
+
+    Parameters
+    ----------
+    mode : int
+        The appropriated mode (from 1).
+    t : ndarray, shape (n,)
+        Time (s) of the fitted samples.
+    p, v : ndarray, shape (n,)
+        Measured modal displacement (m) and velocity (m/s) of the mode.
+    simulated : ndarray, shape (n,) or None
+        Simulated displacement (m), None if the model diverged.
+    restoring : ndarray, shape (n,)
+        Measured restoring force ``f - m a`` (N), band-limited.
+    residual : ndarray, shape (n,)
+        Measured minus fitted restoring force (N).
+    phase : ndarray of str, shape (n,)
+        Phase of each sample (``"ramp-up"``, ``"steady"``, ``"decay"``).
+    windows : tuple of Window
+        The worst windows, worst first.
+    by_amplitude, by_velocity : Profile
+    """
+
+    mode: int
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    simulated: np.ndarray | None
+    restoring: np.ndarray
+    residual: np.ndarray
+    phase: np.ndarray
+    windows: tuple[Window, ...]
+    by_amplitude: Profile
+    by_velocity: Profile
+
+
+@dataclass(frozen=True)
+class DiagnosisReport:
+    """What :func:`diagnose` found.
+
+    Parameters
+    ----------
+    nmse : float
+        Validation NMSE (%) of the model's own terms, refitted on this split: the equation error.
+    nmse_simulation : float or None
+        Simulation NMSE (%) of the model, None if it diverged.
+    suspects : tuple of Suspect
+        Every identifiable effect not in the model, best (lowest ``nmse_after``) first.
+    not_identifiable : tuple of str
+        Effects the data cannot reveal.
+    verdict : str
+        ``"missing <effect>"`` or ``"nothing missing"``.
+    simulation_after : float or None
+        Simulation NMSE (%) with the top suspect added (None if it diverged or none was tried).
+    comparison : Comparison
+    figures : tuple of str
+        Paths of the figures written.
+    """
+
+    nmse: float
+    nmse_simulation: float | None
+    suspects: tuple[Suspect, ...]
+    not_identifiable: tuple[str, ...]
+    verdict: str
+    simulation_after: float | None
+    comparison: Comparison = field(repr=False)
+    figures: tuple[str, ...] = ()
+
+    @property
+    def accepted(self) -> Suspect | None:
+        """The top suspect if it passes the rule, else None."""
+        return self.suspects[0] if self.suspects and self.suspects[0].confident else None
+
+    def to_dict(self) -> dict:
+        """JSON form (issue 6): ``nmse``, ``suspects``, ``not_identifiable``, ``verdict``, ..."""
+        c = self.comparison
+        return {
+            "nmse": self.nmse, "measure": "equation",
+            "suspects": [s.to_dict() for s in self.suspects],
+            "not_identifiable": list(self.not_identifiable), "verdict": self.verdict,
+            "rule": f"cut >= {100 * RULE_RELATIVE:g} % of nmse and > {RULE_FLOOR_FACTOR:g} x floor",
+            "nmse_simulation": self.nmse_simulation,
+            "simulation_after": self.simulation_after,
+            "worst_windows": [vars(w) for w in c.windows],
+            "residual_by_amplitude": c.by_amplitude.to_dict(),
+            "residual_by_velocity": c.by_velocity.to_dict(),
+            "figures": list(self.figures),
+        }
+
+    def summary(self) -> str:
+        """Readable text: scores, where the model fails, the ranked suspects, the verdict."""
+        sim = "diverged" if self.nmse_simulation is None else f"{self.nmse_simulation:.4g} %"
+        lines = [f"model: equation NMSE {self.nmse:.4g} %, simulation NMSE {sim}",
+                 "worst windows: " + ", ".join(
+                     f"{w.start_s:.2f}-{w.end_s:.2f} s ({w.phase}, {100 * w.share:.2g} %)"
+                     for w in self.comparison.windows)]
+        for rank, s in enumerate(self.suspects, start=1):
+            par = "" if s.parameter is None else f" (parameter {s.parameter:.3g})"
+            mark = "*" if s.confident else " "
+            lines.append(f"{mark}{rank}. {s.effect}{par}: NMSE {self.nmse:.4g} -> "
+                         f"{s.nmse_after:.4g} % (floor {s.floor:.2g}) — {s.meaning}")
+        if self.not_identifiable:
+            lines.append("not identifiable from accelerations: " + ", ".join(self.not_identifiable))
+        if self.accepted and self.simulation_after is not None:
+            lines.append(f"simulation NMSE with {self.accepted.effect}: {self.simulation_after:.4g} %")
+        lines.append(f"verdict: {self.verdict}")
+        return "\n".join(lines)
+
+
+# --- the model's own fit -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Context:
+    """The record, its states, the model's terms and the split: what every trial shares."""
+
+    record: ModalRecord
+    states: ModalStates
+    modes: tuple[int, ...]
+    terms: tuple[Term, ...]
+    present: frozenset[str]
+    seed: int
+
+
+def _context(record: ModalRecord, equation: ModalEquation, seed: int | None) -> _Context:
+    if equation.mode != record.mode:
+        raise OptionError(f"the model is of mode {equation.mode}, the record appropriates {record.mode}")
+    band = equation.extra.get("band_hz")
+    states = modal_states(record, tuple(band) if band else None)
+    modes = tuple(equation.extra.get("modes") or responding_modes(states, record.mode))
+    names = list(equation.terms) + [n for n in equation.library if n not in equation.terms]
+    present = frozenset(effect_of(parse_term(n), record.mode) for n in names)
+    return _Context(record, states, modes, tuple(parse_term(n) for n in equation.terms), present,
+                    int(equation.extra.get("seed", 0) if seed is None else seed))
+
+
+def _fit(ctx: _Context, extra: Sequence[Term] = ()) -> tuple[RegressionProblem, Selection]:
+    """The model's terms plus ``extra``, refitted on the training half."""
+    problem = regression_problem(ctx.record, ctx.states, list(ctx.terms) + list(extra), ctx.seed)
+    return problem, Selection.refit(problem, "diagnosis", range(problem.n_candidates), 0.0)
+
+
+def _score(ctx: _Context, extra: Sequence[Term]) -> float:
+    try:
+        return _fit(ctx, extra)[1].nmse_valid
+    except IdentificationError:
+        return float("inf")
+
+
+# --- where it fails ----------------------------------------------------------------------------
+
+
+def force_phases(force: np.ndarray, dt: float, freq_hz: float) -> np.ndarray:
+    """Phase of each sample from the force envelope: ramp-up, steady (>= 90 % of peak), decay.
+
+    Parameters
+    ----------
+    force : ndarray, shape (N,)
+        Modal force of the appropriated mode (N).
+    dt : float
+        Sampling interval (s).
+    freq_hz : float
+        Mode frequency (Hz); the envelope is the running peak over one period.
+    """
+    width = max(1, int(round(1.0 / (freq_hz * dt))))
+    padded = np.pad(np.abs(force), (width // 2, width - width // 2 - 1), mode="edge")
+    envelope = np.lib.stride_tricks.sliding_window_view(padded, width).max(axis=1)
+    steady = np.flatnonzero(envelope >= 0.9 * envelope.max())
+    phase = np.full(force.shape, "steady", dtype=object)
+    phase[: steady[0]] = "ramp-up"
+    phase[steady[-1] + 1:] = "decay"
+    return phase
+
+
+def _worst_windows(t: np.ndarray, residual: np.ndarray, phase: np.ndarray, scale: float,
+                   length: int, n_worst: int = 3) -> tuple[Window, ...]:
+    starts = np.arange(0, max(1, residual.size - length + 1), length)
+    rms = np.array([np.sqrt(np.mean(residual[s:s + length] ** 2)) for s in starts])
+    worst = starts[np.argsort(rms)[::-1][:n_worst]]
+    out = []
+    for s in worst:
+        labels, counts = np.unique(phase[s:s + length], return_counts=True)
+        out.append(Window(float(t[s]), float(t[min(s + length, t.size) - 1]),
+                          str(labels[np.argmax(counts)]),
+                          float(np.sqrt(np.mean(residual[s:s + length] ** 2)) / scale)))
+    return tuple(out)
+
+
+def binned_rms(x: np.ndarray, residual: np.ndarray, n_bins: int = N_BINS,
+               min_count: int = 10) -> Profile:
+    """RMS of ``residual`` in equal-width bins of ``x`` (NaN where fewer than ``min_count``)."""
+    edges = np.linspace(x.min(), x.max(), n_bins + 1)
+    index = np.clip(np.digitize(x, edges) - 1, 0, n_bins - 1)
+    counts = np.bincount(index, minlength=n_bins)
+    sums = np.bincount(index, weights=residual**2, minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.where(counts >= min_count, np.sqrt(sums / counts), np.nan)
+    return Profile(0.5 * (edges[1:] + edges[:-1]), rms)
+
+
+def compare(ctx: _Context, problem: RegressionProblem, selection: Selection,
+            simulated: np.ndarray | None, freq_hz: float) -> Comparison:
+    """The model against the measurement on the fitted window (part 1 of the diagnosis)."""
+    rows = np.flatnonzero(ctx.states.window)
+    r = ctx.record.mode - 1
+    t = ctx.record.t[rows]
+    coefficients = np.array([selection.forced[n] for n in problem.forced_names]
+                            + [selection.coefficients[n] for n in problem.names])
+    all_rows = np.arange(problem.y.size)
+    residual = problem.y - problem.design(range(problem.n_candidates), all_rows) @ coefficients
+    dt = ctx.record.dt
+    phase = force_phases(ctx.record.force[:, r], dt, freq_hz)[rows]
+    length = max(8, int(round(WINDOW_PERIODS / (freq_hz * dt))))
+    p, v = ctx.states.p[rows, r], ctx.states.v[rows, r]
+    return Comparison(
+        mode=ctx.record.mode, t=t, p=p, v=v, simulated=None if simulated is None else simulated[rows],
+        restoring=problem.y, residual=residual, phase=phase,
+        windows=_worst_windows(t, residual, phase, float(np.std(problem.y)), length),
+        by_amplitude=binned_rms(p, residual), by_velocity=binned_rms(v, residual))
+
+
+# --- what is missing ---------------------------------------------------------------------------
+
+
+def _new_terms(ctx: _Context, name: str, param: float = 0.0) -> list[Term]:
+    terms = build_library([name], ctx.modes, ctx.record.mode, {name: param} if param else None)
+    return [t for t in terms if t not in ctx.terms]
+
+
+def _estimate_parameter(ctx: _Context, name: str) -> tuple[float, float]:
+    """Best free parameter of an effect: a log grid, then a bounded refinement around its best."""
+    r = ctx.record.mode - 1
+    w = ctx.states.window
+    grid = candidate_parameters(name, ctx.states.p[w, r], ctx.states.v[w, r])
+    scores = np.array([_score(ctx, _new_terms(ctx, name, g)) for g in grid])
+    best = int(np.argmin(scores))
+    lo, hi = np.log(grid[max(best - 1, 0)]), np.log(grid[min(best + 1, grid.size - 1)])
+    refined = minimize_scalar(lambda x: _score(ctx, _new_terms(ctx, name, float(np.exp(x)))),
+                              bounds=(lo, hi), method="bounded", options={"xatol": 0.01})
+    if refined.fun < scores[best]:
+        return float(np.exp(refined.x)), float(refined.fun)
+    return float(grid[best]), float(scores[best])
+
+
+def _typical_parameter(ctx: _Context, name: str) -> float:
+    """The middle of an effect's candidate parameters on this record."""
+    r, w = ctx.record.mode - 1, ctx.states.window
+    grid = candidate_parameters(name, ctx.states.p[w, r], ctx.states.v[w, r])
+    return float(grid[grid.size // 2])
+
+
+def _visible(ctx: _Context, name: str) -> bool:
+    """False when band-limiting wipes the effect's columns out (a constant, a static offset)."""
+    terms = _new_terms(ctx, name, _typical_parameter(ctx, name)) if effect(name).parameter \
+        else _new_terms(ctx, name)
+    raw = evaluate(terms, ctx.states.p, ctx.states.v)
+    seen = band_limit(raw, ctx.record.dt, ctx.states.band_hz)
+    return bool(np.all(np.linalg.norm(seen, axis=0) > IDENTIFIABLE_SHARE * np.linalg.norm(raw, axis=0)))
+
+
+def placebo_floor(problem: RegressionProblem, n_added: int, nmse_before: float) -> float:
+    """Largest NMSE cut (%) the last ``n_added`` columns give when shifted circularly in time.
+
+    A shifted column keeps its spectrum and amplitude but no longer relates to the residual, so
+    its cut is what fitting noise buys with that many columns: the noise floor of the rule.
+    """
+    n = problem.y.size
+    cuts = [0.0]
+    for share in PLACEBO_SHIFTS:
+        theta = problem.theta.copy()
+        theta[:, -n_added:] = np.roll(theta[:, -n_added:], int(share * n), axis=0)
+        shifted = RegressionProblem(theta, problem.y, problem.forced, problem.names,
+                                    problem.forced_names, problem.train, problem.valid)
+        columns = range(shifted.n_candidates)
+        try:
+            cuts.append(nmse_before - shifted.score(columns, shifted.fit(columns)))
+        except IdentificationError:
+            continue
+    return float(max(cuts))
+
+
+def _suspect(ctx: _Context, name: str, nmse_before: float) -> Suspect | None:
+    entry = effect(name)
+    param = None
+    if entry.parameter:
+        param, _ = _estimate_parameter(ctx, name)
+    terms = _new_terms(ctx, name, param or 0.0)
+    if not terms:
+        return None
+    try:
+        problem, selection = _fit(ctx, terms)
+    except IdentificationError:
+        return None
+    floor = placebo_floor(problem, len(terms), nmse_before)
+    cut = nmse_before - selection.nmse_valid
+    confident = cut >= RULE_RELATIVE * nmse_before and cut > RULE_FLOOR_FACTOR * floor
+    return Suspect(name, tuple(t.name for t in terms), selection.nmse_valid, entry.meaning, floor,
+                   bool(confident), param)
+
+
+def find_suspects(ctx: _Context, nmse_before: float) -> tuple[tuple[Suspect, ...], tuple[str, ...]]:
+    """Every catalog effect not in the model, tried and ranked; and those the data cannot reveal."""
+    suspects, hidden = [], []
+    for name in EFFECTS:
+        if name in ctx.present:
+            continue
+        if not EFFECTS[name].identifiable or not _visible(ctx, name):
+            hidden.append(name)
+            continue
+        found = _suspect(ctx, name, nmse_before)
+        if found is not None:
+            suspects.append(found)
+    return tuple(sorted(suspects, key=lambda s: s.nmse_after)), tuple(hidden)
+
+
+def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = None,
+             plots: str | Path | None = None, prefix: str = "") -> DiagnosisReport:
+    """Compare a modal equation with the measurement and name the effect it is missing.
+
+    Parameters
+    ----------
+    record : ModalRecord
+        The appropriated burst the model is checked against (normally the one it came from).
+    equation : ModalEquation
+        The identified equation; its ``library``, ``extra["modes"]``, ``extra["band_hz"]`` and
+        ``extra["seed"]`` fix the candidate effects already tried, the retained modes, the band
+        and the split.
+    seed : int, optional
+        Seed of the random half split; default the model's.
+    plots : path, optional
+        Folder to write the figures into (created if needed).
+    prefix : str
+        Prefix of the figure file names.
+
+    Returns
+    -------
+    DiagnosisReport
+    """
+    ctx = _context(record, equation, seed)
+    problem, selection = _fit(ctx)
+    simulated, scores = simulation_scores(record, ctx.states, problem, selection)
+    suspects, hidden = find_suspects(ctx, selection.nmse_valid)
+    verdict = f"missing {suspects[0].effect}" if suspects and suspects[0].confident else "nothing missing"
+    after = _simulation_after(ctx, suspects[0]) if suspects else None
+    freq = float(np.sqrt(selection.forced["k"] / equation.mass) / (2.0 * np.pi)) \
+        if selection.forced["k"] > 0 else equation.frequency_hz
+    comparison = compare(ctx, problem, selection, simulated, freq)
+    report = DiagnosisReport(selection.nmse_valid, scores["nmse_simulation"], suspects, hidden,
+                             verdict, after, comparison)
+    if plots is None:
+        return report
+    from nlrdm.diagnostic_plots import diagnosis_figures
+
+    figures = diagnosis_figures(report, Path(plots), prefix)
+    return DiagnosisReport(report.nmse, report.nmse_simulation, suspects, hidden, verdict, after,
+                           comparison, tuple(str(f) for f in figures))
+
+
+def _simulation_after(ctx: _Context, suspect: Suspect) -> float | None:
+    problem, selection = _fit(ctx, [parse_term(n) for n in suspect.terms])
+    return simulation_scores(ctx.record, ctx.states, problem, selection)[1]["nmse_simulation"]
+
+
+# --- the ladder --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One step of the ladder: a model and its diagnosis.
+
+    Parameters
+    ----------
+    effects : tuple of str
+        Effects added to the starting library so far.
+    equation : ModalEquation
+        The model identified with them.
+    report : DiagnosisReport
+        Its diagnosis (figures prefixed ``rung<k>_`` when plots were asked for).
+    """
+
+    effects: tuple[str, ...]
+    equation: ModalEquation
+    report: DiagnosisReport
+
+    @property
+    def nmse_equation(self) -> float:
+        """Validation NMSE (%) of the equation error."""
+        return self.report.nmse
+
+    @property
+    def nmse_simulation(self) -> float | None:
+        """Validation NMSE (%) of the simulation, None if it diverged."""
+        return self.report.nmse_simulation
+
+
+def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs: int = 3,
+           plots: str | Path | None = None, prefix: str = "",
+           modes: Sequence[int] | None = None) -> list[Rung]:
+    """Identify, diagnose, add the confident top suspect, identify again (issue 6, step 3).
+
+    Parameters
+    ----------
+    record : ModalRecord
+    library : str
+        Starting library (default Eq. 14's ``"cubic"``).
+    seed : int
+        Seed of the random half split, the same for every rung.
+    max_rungs : int
+        Most rungs returned, the starting model included.
+    plots : path, optional
+        Folder for each rung's figures (``<prefix>rung<k>_*.png``).
+    prefix : str
+        Prefix of the figure names.
+    modes : sequence of int, optional
+        Retained nonlinear modes; default those responding in the record.
+
+    Returns
+    -------
+    list of Rung
+        The starting model first; a rung is added while the last diagnosis names a confident suspect.
+    """
+    if max_rungs < 1:
+        raise OptionError(f"max_rungs must be at least 1, got {max_rungs}")
+    added: list[str] = []
+    params: dict[str, float] = {}
+    rungs: list[Rung] = []
+    while True:
+        found = identify(record, library=library, add=added, modes=modes, seed=seed, params=params)
+        modes = tuple(found.equation.extra["modes"])
+        report = diagnose(record, found.equation, seed, plots, f"{prefix}rung{len(rungs) + 1}_")
+        rungs.append(Rung(tuple(added), found.equation, report))
+        accepted = report.accepted
+        if accepted is None or len(rungs) >= max_rungs:
+            return rungs
+        added.append(accepted.effect)
+        if accepted.parameter is not None:
+            params[accepted.effect] = accepted.parameter

@@ -1,0 +1,138 @@
+"""Figures of a diagnosis: where a modal equation fails and what adding an effect buys (issue 6).
+
+Matplotlib with the Agg backend (no display needed); every function writes one PNG and returns
+its path. The inputs are the records of :mod:`nlrdm.diagnose`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:
+    from nlrdm.diagnose import Comparison, DiagnosisReport, Rung
+
+_PHASE_COLOURS = {"ramp-up": "tab:green", "steady": "tab:orange", "decay": "tab:blue"}
+_MAP_BINS = 24
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def response_figure(c: Comparison, path: Path, mode: int) -> Path:
+    """Measured and simulated modal displacement (top), the residual with its worst windows (bottom)."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    top.plot(c.t, 1e3 * c.p, color="k", lw=0.8, label="measured")
+    if c.simulated is not None:
+        top.plot(c.t, 1e3 * c.simulated, color="tab:red", lw=0.8, ls="--", label="simulated")
+    top.set_ylabel(f"p{mode} (mm)")
+    top.legend(loc="upper right")
+    top.set_title(f"mode {mode}: measured and simulated response")
+    bottom.plot(c.t, c.residual, color="0.3", lw=0.6)
+    for phase, colour in _PHASE_COLOURS.items():
+        inside = c.phase == phase
+        if inside.any():
+            bottom.axvspan(c.t[inside][0], c.t[inside][-1], color=colour, alpha=0.08, label=phase)
+    for rank, w in enumerate(c.windows, start=1):
+        bottom.axvspan(w.start_s, w.end_s, color="tab:red", alpha=0.25)
+        bottom.annotate(f"{rank}", (0.5 * (w.start_s + w.end_s), bottom.get_ylim()[1]),
+                        ha="center", va="top", color="tab:red")
+    bottom.set_xlabel("time (s)")
+    bottom.set_ylabel("residual force (N)")
+    bottom.set_title("measured minus fitted restoring force; worst windows in red")
+    bottom.legend(loc="upper right", fontsize=8)
+    return _save(fig, path)
+
+
+def residual_map_figure(c: Comparison, path: Path, mode: int) -> Path:
+    """Mean residual restoring force over the (p_r, v_r) plane, binned."""
+    sums, xe, ye = np.histogram2d(c.p, c.v, bins=_MAP_BINS, weights=c.residual)
+    counts, _, _ = np.histogram2d(c.p, c.v, bins=(xe, ye))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(counts > 0, sums / counts, np.nan)
+    limit = float(np.nanmax(np.abs(mean))) or 1.0
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    image = ax.pcolormesh(1e3 * xe, ye, mean.T, cmap="RdBu_r", vmin=-limit, vmax=limit)
+    fig.colorbar(image, ax=ax, label="mean residual force (N)")
+    ax.set_xlabel(f"p{mode} (mm)")
+    ax.set_ylabel(f"v{mode} (m/s)")
+    ax.set_title("measured minus fitted restoring force")
+    return _save(fig, path)
+
+
+def profiles_figure(c: Comparison, path: Path, mode: int) -> Path:
+    """RMS residual binned against the modal displacement and against the velocity."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.6), sharey=True)
+    left.plot(1e3 * c.by_amplitude.centers, c.by_amplitude.rms, "o-", color="tab:purple")
+    left.set_xlabel(f"p{mode} (mm)")
+    left.set_ylabel("RMS residual force (N)")
+    right.plot(c.by_velocity.centers, c.by_velocity.rms, "o-", color="tab:brown")
+    right.set_xlabel(f"v{mode} (m/s)")
+    for ax in (left, right):
+        ax.set_ylim(bottom=0.0)
+        ax.grid(alpha=0.3)
+    fig.suptitle("residual against amplitude and velocity")
+    return _save(fig, path)
+
+
+def suspects_figure(report: DiagnosisReport, path: Path) -> Path:
+    """Validation NMSE before and after adding each suspect effect, with the rule's threshold."""
+    from nlrdm.diagnose import RULE_RELATIVE
+
+    suspects = report.suspects[::-1]
+    y = np.arange(len(suspects))
+    after = np.array([s.nmse_after for s in suspects])
+    colours = ["tab:red" if s.confident else "0.5" for s in suspects]
+    fig, ax = plt.subplots(figsize=(7.5, 0.45 * max(len(suspects), 2) + 1.6))
+    ax.hlines(y, np.minimum(after, report.nmse), np.maximum(after, report.nmse), color=colours, lw=3)
+    ax.scatter(after, y, color=colours, zorder=3)
+    ax.axvline(report.nmse, color="k", lw=1.0, label=f"model: {report.nmse:.3g} %")
+    ax.axvline((1.0 - RULE_RELATIVE) * report.nmse, color="k", ls=":", lw=1.0,
+               label=f"rule: a cut of {100 * RULE_RELATIVE:g} %")
+    ax.set_yticks(y, [s.effect for s in suspects])
+    ax.set_xscale("log")
+    ax.set_xlabel("validation NMSE with the effect added (%, equation error)")
+    ax.set_title(f"which effect is missing? verdict: {report.verdict}")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=2, fontsize=8, frameon=False)
+    return _save(fig, path)
+
+
+def diagnosis_figures(report: DiagnosisReport, folder: Path, prefix: str = "") -> list[Path]:
+    """Every figure of a diagnosis into ``folder``; returns their paths."""
+    c = report.comparison
+    mode_number = c.mode
+    paths = [response_figure(c, folder / f"{prefix}response.png", mode_number),
+             residual_map_figure(c, folder / f"{prefix}residual_map.png", mode_number),
+             profiles_figure(c, folder / f"{prefix}residual_profiles.png", mode_number)]
+    if report.suspects:
+        paths.append(suspects_figure(report, folder / f"{prefix}suspects.png"))
+    return paths
+
+
+def ladder_figure(rungs: Sequence[Rung], path: Path) -> Path:
+    """Validation NMSE (equation and simulation) at each rung of the ladder."""
+    labels = ["start"] + [f"+ {r.effects[-1]}" for r in rungs[1:]]
+    x = np.arange(len(rungs))
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    ax.plot(x, [r.nmse_equation for r in rungs], "o-", label="equation error")
+    simulation = [np.nan if r.nmse_simulation is None else r.nmse_simulation for r in rungs]
+    ax.plot(x, simulation, "s--", label="simulation error")
+    ax.set_xticks(x, labels)
+    ax.set_yscale("log")
+    ax.set_ylabel("validation NMSE (%)")
+    ax.set_title("the ladder: each accepted effect and the error it removes")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    return _save(fig, path)
