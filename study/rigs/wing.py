@@ -33,6 +33,7 @@ import numpy as np
 from scipy.linalg import eigh
 
 from nlrdm.errors import OptionError
+from nlrdm.frf import FRF
 from nlrdm.io import PhysicalRecord
 from nlrdm.library import Factor, Term
 from nlrdm.simulate import PhysicalResponse, Springs, integrate_physical
@@ -67,7 +68,7 @@ class WingDesign:
     bungee_stiffness: float = 812.0   # each vertical bungee, N/m
     sway_stiffness: float = 1750.0    # lateral bungee on the wing, N/m
     sensor_y: tuple[float, ...] = (-0.52, -0.364, -0.208, 0.0, 0.208, 0.364, 0.52)
-    shaker_y: float = 0.364
+    shaker_y: float = 0.208
     pylon_coeffs: tuple[tuple[float, float, float, float], ...] = PYLON_COEFFS
     zeta_flexible: tuple[float, ...] = TABLE1_ZETA
     zeta_rigid: float = 0.02
@@ -119,10 +120,11 @@ class RigModes:
         Shapes at the shaker stations (the generalised-force weights ``f = phi_s.T @ F``).
     symmetric : numpy.ndarray of bool, shape (n,)
         Vertical centreline motion mirrors about mid-span.
-    store_participation : numpy.ndarray, shape (n,)
-        Share of the mode's strain energy stored in the two pylon springs (0..1).
-    full_shapes : numpy.ndarray, shape (n_dof, n)
-        Shapes on every DOF (same scaling); empty (0, n) for a modal-only rig.
+    store_participation : numpy.ndarray, shape (n,), or None
+        Share of the mode's strain energy stored in the two pylon springs (0..1); ``None`` for
+        a modal-only rig.
+    full_shapes : numpy.ndarray, shape (n_dof, n), or None
+        Shapes on every DOF (same scaling); ``None`` for a modal-only rig.
     """
 
     freq_hz: np.ndarray
@@ -131,8 +133,8 @@ class RigModes:
     shapes: np.ndarray
     shapes_at_shakers: np.ndarray
     symmetric: np.ndarray
-    store_participation: np.ndarray
-    full_shapes: np.ndarray
+    store_participation: np.ndarray | None
+    full_shapes: np.ndarray | None
 
     @property
     def omega(self) -> np.ndarray:
@@ -435,7 +437,7 @@ class WingRig:
         PhysicalRecord
             ``t`` (N,), ``force`` (N, 2), ``accel`` (N, 9) (m/s^2), ``shaker_sensor``.
         """
-        force = _checked_force(force, 2)
+        force = checked_force(force, 2)
         response = self.response(force, substeps)
         return noisy_record(force, response.a @ self.sensors.T, self.shaker_sensor, self.fs,
                             noise, seed)
@@ -444,7 +446,7 @@ class WingRig:
         """Noise-free response of every DOF to shaker forces ``force`` (N, 2), from ``x_eq``."""
         springs = Springs(self.pylon_direction, self.pylon_coeffs)
         return integrate_physical(self.M, self.C, self.K,
-                                  _checked_force(force, 2) @ self.shaker_forcing.T,
+                                  checked_force(force, 2) @ self.shaker_forcing.T,
                                   1.0 / self.fs, springs=springs, x0=self.x_eq,
                                   substeps=substeps)
 
@@ -456,6 +458,16 @@ class WingRig:
         """
         modes = self.modes(n)
         return (x - self.x_eq) @ (self.M @ modes.full_shapes) / modes.modal_mass
+
+    def frf(self, freq_hz: np.ndarray) -> FRF:
+        """Exact accelerance FRF of the rig linearised at ``x_eq``, ``H`` (F, 9, 2) (m/s^2/N)."""
+        K_lin = linear_stiffness(self._structure(), self.pylon_coeffs, self.x_eq)
+        freq_hz = np.asarray(freq_hz, dtype=float)
+        H = np.empty((freq_hz.size, self.sensors.shape[0], 2), dtype=complex)
+        for i, w in enumerate(2.0 * np.pi * freq_hz):
+            x = np.linalg.solve(K_lin - w**2 * self.M + 1j * w * self.C, self.shaker_forcing)
+            H[i] = -(w**2) * (self.sensors @ x)
+        return FRF(freq_hz, H, np.ones(H.shape[:2]), np.ones(freq_hz.size), 1)
 
     def free_decay_store(self, store: int, velocity: float, duration: float = 4.0,
                          noise: float = 0.0, seed: int = 0) -> StoreDecay:
@@ -563,7 +575,8 @@ def _spring_rest(coeffs: np.ndarray) -> float:
     return float(real[np.argmin(np.abs(real))])
 
 
-def _checked_force(force: np.ndarray, n_shakers: int) -> np.ndarray:
+def checked_force(force: np.ndarray, n_shakers: int) -> np.ndarray:
+    """``force`` as a finite float array of shape (N, n_shakers); OptionError otherwise."""
     force = np.asarray(force, dtype=float)
     if force.ndim != 2 or force.shape[1] != n_shakers or force.shape[0] < 2:
         raise OptionError(f"force must have shape (N, {n_shakers}), got {force.shape}")
