@@ -293,13 +293,14 @@ def kind_of(path: PathLike) -> str:
         it holds ``shaker_sensor``, is a UFF file, or is a CSV without any of these.
     """
     path = Path(path)
-    if _format(path) == "uff":
-        _check_file(path)
-        return "physical"
-    keys = set(_raw_arrays(path, collocate=False))
-    if keys & {"mass", "mode", "disp", "vel"}:
+    return _kind(_raw_arrays(path, collocate=False), path)
+
+
+def _kind(arrays: dict[str, Any], path: Path) -> str:
+    keys = set(arrays)
+    if keys & {"mass", "mode", *MODAL_OPTIONAL_KEYS}:
         return "modal"
-    if "shaker_sensor" in keys or _format(path) == "csv":
+    if "shaker_sensor" in keys or _format(path) in ("csv", "uff"):
         return "physical"
     raise RecordError(f"{path}: neither a physical record ('shaker_sensor') nor a modal one "
                       f"('mass', 'mode'); keys {sorted(keys)}")
@@ -318,8 +319,9 @@ def read_record(path: PathLike, *, kind: str | None = None,
     kind : {"physical", "modal"}, optional
         The kind the caller needs; a file of the other kind raises RecordError.
     shaker_sensor, mass, mode
-        Options of :func:`read_physical` and :func:`read_modal`. A CSV without metadata given
-        ``mass`` or ``mode`` is read as modal; an option for the other kind raises OptionError.
+        Options of :func:`read_physical` and :func:`read_modal`. A CSV that says nothing of its
+        kind is read as modal when ``mass`` or ``mode`` is given (or ``kind="modal"``); an
+        option for the other kind of record raises OptionError.
     """
     if kind not in (None, "physical", "modal"):
         raise OptionError(f"record kind {kind!r} is not 'physical' or 'modal'")
@@ -327,24 +329,22 @@ def read_record(path: PathLike, *, kind: str | None = None,
     if modal_options and shaker_sensor is not None:
         raise OptionError("give 'shaker_sensor' (physical record) or 'mass'/'mode' (modal "
                           "record), not both")
-    found = kind_of(path)
-    if found == "physical" and (modal_options or kind == "modal") and _is_bare_csv(Path(path)):
+    path = Path(path)
+    arrays = _raw_arrays(path, collocate=shaker_sensor is None)
+    found = _kind(arrays, path)
+    says_nothing = _format(path) == "csv" and not set(arrays) & {"shaker_sensor", "mass", "mode",
+                                                                 *MODAL_OPTIONAL_KEYS}
+    if says_nothing and (modal_options or kind == "modal"):
         found = "modal"
     if kind is not None and found != kind:
         raise RecordError(f"{path}: is a {found} record, expected a {kind} one")
     if found == "physical":
         if modal_options:
             raise OptionError(f"{path}: is a physical record; 'mass' and 'mode' are for modal ones")
-        return read_physical(path, shaker_sensor=shaker_sensor)
+        return _physical(arrays, path, shaker_sensor)
     if shaker_sensor is not None:
         raise OptionError(f"{path}: is a modal record; 'shaker_sensor' is for physical ones")
-    return read_modal(path, mass=mass, mode=mode)
-
-
-def _is_bare_csv(path: Path) -> bool:
-    """A CSV record that says nothing of its kind (no metadata, no disp/vel columns)."""
-    return _format(path) == "csv" and not set(_raw_arrays(path, collocate=False)) & {
-        "shaker_sensor", "mass", "mode", "disp", "vel"}
+    return _modal(arrays, path, mass, mode)
 
 
 def read_physical(path: PathLike, *, shaker_sensor: Sequence[int] | None = None
@@ -370,11 +370,7 @@ def read_physical(path: PathLike, *, shaker_sensor: Sequence[int] | None = None
         Whatever is wrong with the file or its contents.
     """
     path = Path(path)
-    arrays = _raw_arrays(path, collocate=shaker_sensor is None)
-    if shaker_sensor is not None:
-        arrays["shaker_sensor"] = np.asarray(shaker_sensor)
-    _exact_keys(arrays, PHYSICAL_KEYS, (), path)
-    return PhysicalRecord(**{key: arrays[key] for key in PHYSICAL_KEYS}, source=str(path))
+    return _physical(_raw_arrays(path, collocate=shaker_sensor is None), path, shaker_sensor)
 
 
 def read_modal(path: PathLike, *, mass: Sequence[float] | None = None,
@@ -403,7 +399,19 @@ def read_modal(path: PathLike, *, mass: Sequence[float] | None = None,
     path = Path(path)
     if _format(path) == "uff":
         raise RecordError(f"{path}: UFF files hold physical records only")
-    arrays = _raw_arrays(path, collocate=False)
+    return _modal(_raw_arrays(path, collocate=False), path, mass, mode)
+
+
+def _physical(arrays: dict[str, Any], path: Path,
+              shaker_sensor: Sequence[int] | None) -> PhysicalRecord:
+    if shaker_sensor is not None:
+        arrays["shaker_sensor"] = np.asarray(shaker_sensor)
+    _exact_keys(arrays, PHYSICAL_KEYS, (), path)
+    return PhysicalRecord(**arrays, source=str(path))
+
+
+def _modal(arrays: dict[str, Any], path: Path, mass: Sequence[float] | None,
+           mode: int | None) -> ModalRecord:
     for key, value in (("mass", mass), ("mode", mode)):
         if value is not None:
             arrays[key] = np.asarray(value)
