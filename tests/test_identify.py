@@ -22,7 +22,7 @@ TRUTH = np.array([[3.4e8, 1.0e9, 0.0], [0.5e8, 0.0, 1.1e9]])
 
 
 def _record(amplitude=2.0, leak=0.3, with_states=True, noise=0.0, seed=0):
-    t = np.arange(0.0, 12.0, 1 / FS)
+    t = np.arange(0.0, 20.0, 1 / FS)
     drive = burst_sine(t, FREQ[0], amplitude, 2.0, 5.0, 6.0)
     force = np.column_stack([drive, leak * drive])
     response = simulate_modal(MASS, C, K, encode([parse_term(n) for n in NAMES]), TRUTH, force,
