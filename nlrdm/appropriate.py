@@ -12,7 +12,6 @@ MMIF (they differ by real factors or a 90 degree turn common to all responses).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import eigh
 from scipy.signal import argrelmin
 
 from nlrdm.errors import OptionError, RecordError
@@ -103,10 +102,9 @@ def quadrature_index(response: np.ndarray, force: np.ndarray) -> float:
 
 def _eig_all(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Generalised eigenvalues (F, S) ascending and eigenvectors (F, S, S) at every line."""
-    real = np.einsum("fos,fot->fst", H.real, H.real)
-    imag = np.einsum("fos,fot->fst", H.imag, H.imag)
-    values = np.empty(real.shape[:2])
-    vectors = np.empty(real.shape)
-    for k in range(real.shape[0]):
-        values[k], vectors[k] = eigh(real[k], real[k] + imag[k])
-    return values, vectors
+    real = H.real.transpose(0, 2, 1) @ H.real
+    total = real + H.imag.transpose(0, 2, 1) @ H.imag
+    L = np.linalg.cholesky(total)          # total = L L^T; solve the symmetric standard problem
+    Linv = np.linalg.inv(L)
+    values, y = np.linalg.eigh(Linv @ real @ Linv.transpose(0, 2, 1))
+    return values, Linv.transpose(0, 2, 1) @ y

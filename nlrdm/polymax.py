@@ -219,7 +219,7 @@ def _poles(R: np.ndarray, S: np.ndarray, T: np.ndarray, p: int, n_in: int,
     """Poles (rad/s) and participation vectors (S, n) of the order-``p`` model."""
     m = n_in * (p + 1)
     Rp, Sp, Tp = R[:, :p + 1, :p + 1], S[:, :p + 1, :m], T[:, :m, :m]
-    M = np.sum(Tp - np.einsum("oki,okl,olj->oij", Sp, np.linalg.inv(Rp), Sp), axis=0)
+    M = np.sum(Tp - Sp.transpose(0, 2, 1) @ np.linalg.solve(Rp, Sp), axis=0)
     k = n_in * p
     alpha = -np.linalg.solve(M[:k, :k], M[:k, k:])                       # (pS, S)
     companion = np.zeros((k, k))
