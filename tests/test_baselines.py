@@ -44,9 +44,16 @@ def _modal_signals(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _problem(n: int = 600, seed: int = 0, noise: float = 0.0,
-             true: dict[str, float] = TRUE_TERMS) -> RegressionProblem:
-    """Mode-1 regression of Eq. 14 (ten cubic monomials of three modes) with a known model."""
+             true: dict[str, float] = TRUE_TERMS, correlated: bool = False) -> RegressionProblem:
+    """Mode-1 regression of Eq. 14 (ten cubic monomials of three modes) with a known model.
+
+    ``correlated`` makes mode 2 half a copy of mode 1 (p2 = 0.3 p1 + 0.3 p2'), as under poor
+    appropriation: the monomials in p1 and p2 become nearly collinear.
+    """
     p, v = _modal_signals(n, seed)
+    if correlated:
+        p[:, 1] = 0.3 * p[:, 0] + 0.3 * p[:, 1]
+        v[:, 1] = 0.3 * v[:, 0] + 0.3 * v[:, 1]
     terms = build_library(("cubic_stiffness", "cross_coupling"), (1, 2, 3), 1)
     names = tuple(term.name for term in terms)
     theta = evaluate(terms, p, v)
@@ -93,6 +100,19 @@ def test_every_method_recovers_a_sparse_model_from_noise_free_data(method, probl
         assert selection.coefficients[name] == pytest.approx(value, rel=1e-7)
     assert selection.forced["c"] == pytest.approx(C, rel=1e-7)
     assert selection.forced["k"] == pytest.approx(K, rel=1e-9)
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_correlated_candidates_defeat_the_greedy_forward_methods_only(method):
+    # Noise-free, p2 half a copy of p1: the true model is exact, but forward regression and FROLS
+    # enter the single monomial that best explains p1^3 + p1^2*p2 + p2^3 first, a wrong term
+    # they can never drop, so their path never holds the true support alone. Backward
+    # elimination and the thresholding methods start from the full model and do find it.
+    selection = select(method, _problem(n=800, seed=4, correlated=True))
+    greedy_forward = method in ("forward", "orthogonal")
+    assert (set(selection.terms) == set(TRUE_TERMS)) != greedy_forward
+    if greedy_forward:
+        assert set(selection.terms) > set(TRUE_TERMS)
 
 
 def test_unknown_method_and_rule_raise_option_error(problem):
