@@ -473,12 +473,16 @@ _NPZ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error,
 
 def _load_npz(path: Path) -> dict[str, np.ndarray]:
     with open(path, "rb") as handle:  # np.load leaves a path open when the archive is damaged
+        start = handle.read(6)
+        handle.seek(0)
+        if start.startswith(b"\x93NUMPY"):
+            raise RecordError(f"{path}: a single .npy array, not an .npz archive of named arrays")
+        if not start.startswith((b"PK\x03\x04", b"PK\x05\x06")):
+            raise RecordError(f"{path}: not an .npz archive (no zip signature at the start)")
         try:
             data = np.load(handle, allow_pickle=False)
         except _NPZ_ERRORS as err:
             raise RecordError(f"{path}: not a readable .npz archive ({_reason(err)})") from None
-        if not isinstance(data, np.lib.npyio.NpzFile):
-            raise RecordError(f"{path}: a single .npy array, not an .npz archive of named arrays")
         with data:
             return {key: _npz_member(data, key, path) for key in data.files}
 

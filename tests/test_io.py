@@ -305,8 +305,8 @@ def _file_cases(tmp: Path) -> dict[str, tuple[Path, str]]:
         "missing file": (tmp / "absent.npz", "no such file"),
         "directory": (tmp / "folder.npz", "is a directory"),
         "empty": (empty, "empty file"),
-        "garbage": (garbage, "not a readable .npz archive"),
-        "not a zip": (text, "not a readable .npz archive"),
+        "garbage": (garbage, "not an .npz archive \\(no zip signature"),
+        "not a zip": (text, "not an .npz archive"),
         "pickled": (pickled, "key 'accel' cannot be read"),
         "single npy": (single, "a single .npy array"),
         "truncated": (truncated, "not a readable .npz archive|cannot be read"),
@@ -530,4 +530,21 @@ def test_damaged_valid_files_give_a_record_or_a_record_error(tmp_path, small_fil
         data[int(where * (len(data) - 1))] = value
     path = tmp_path / f"damaged{suffix}"
     path.write_bytes(bytes(data[:max(1, int(cut * len(data)))]))
+    _read_or_record_error(path)
+
+
+_NAMES = ["t", "T", "force1", "f2", "accel1", "a2", "disp1", "v1", "acc", "", " t "]
+_CELLS = ["0", "1", "-2.5", "1e-3", "nan", "inf", "1e999", "", "abc", " 3 ", "0x10", "--1"]
+
+
+@FUZZ
+@given(header=st.lists(st.sampled_from(_NAMES), min_size=1, max_size=5),
+       rows=st.lists(st.lists(st.sampled_from(_CELLS), min_size=1, max_size=5), max_size=40),
+       meta=st.sampled_from(["", "# shaker_sensor: 0\n", "# mass: 1 2\n# mode: 1\n",
+                             "# mode: x\n"]),
+       delimiter=st.sampled_from([",", ";", "\t"]))
+def test_csv_like_text_gives_a_record_or_a_record_error(tmp_path, header, rows, meta, delimiter):
+    lines = [delimiter.join(header)] + [delimiter.join(row) for row in rows]
+    path = tmp_path / "fuzz.csv"
+    path.write_text(meta + "\n".join(lines) + "\n")
     _read_or_record_error(path)
