@@ -55,7 +55,7 @@ from nlrdm.transform import band_limit
 
 RULE_RELATIVE = 0.2
 """A confident suspect cuts the validation NMSE by at least this fraction of it."""
-RULE_FLOOR_FACTOR = 3.0
+RULE_FLOOR_FACTOR = 1.0
 """... and by more than this many times the noise floor (the placebo columns' best cut)."""
 PLACEBO_SHIFTS = (0.19, 0.43, 0.71)
 """Circular shifts of the placebo columns, as fractions of the fitted window."""
