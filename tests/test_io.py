@@ -165,8 +165,21 @@ def test_csv_six_digit_time_stamps_are_put_on_the_uniform_grid(tmp_path):
     assert np.ptp(np.diff(back.t)) <= 1e-15
 
 
-def test_uff_from_a_test_system_collocates_by_node_and_axis(tmp_path):
-    """Channels in any order, a sensor mounted along -Z, a reaction-force type, a tachometer."""
+def _as_binary_58b(ascii_uff: bytes, values: list[np.ndarray]) -> bytes:
+    """The binary 58b form of ASCII datasets 58 (pyuff's own 58b writer is broken in 2.5)."""
+    blocks, out = ascii_uff.split(b"    -1\n    58"), b""
+    for block, data in zip(blocks[1:], values, strict=True):
+        header = block.split(b"\n")[1:12]
+        raw = np.asarray(data, dtype="<f8").tobytes()
+        out += (b"    -1\n" + b"    58b     1     2          11%12d     0     0           0"
+                b"           0\n" % len(raw) + b"\n".join(header) + b"\n" + raw + b"    -1\n")
+    return out
+
+
+@pytest.mark.parametrize("binary", [False, True])
+def test_uff_from_a_test_system_collocates_by_node_and_axis(tmp_path, binary):
+    """Channels in any order, a sensor mounted along -Z, a reaction-force type, a tachometer;
+    ASCII 58 and binary 58b."""
     t = np.arange(N) / 1000.0  # dt exactly representable in E13.5
     rng = np.random.default_rng(4)
     force, accel = _burst(rng, 1, N)[:, 0], _burst(rng, 3, N)
@@ -182,10 +195,14 @@ def test_uff_from_a_test_system_collocates_by_node_and_axis(tmp_path):
             channel(accel[:, 2], 30, 3, 12)]
     path = tmp_path / "lab.uff"
     pyuff.UFF(str(path)).write_sets(sets, mode="overwrite")
+    if binary:
+        path.write_bytes(_as_binary_58b(path.read_bytes(), [d["data"] for d in sets]))
     record = io.read_physical(path)
     assert_array_equal(record.shaker_sensor, [1])
     assert_allclose(record.accel[:, 1], -accel[:, 1], rtol=1e-10, atol=1e-14)
     assert_allclose(record.force[:, 0], force, rtol=1e-10, atol=1e-14)
+    if binary:
+        assert_array_equal(record.force[:, 0], force)
     assert_allclose(record.t, t, rtol=0, atol=1e-12)
 
 
