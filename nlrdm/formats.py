@@ -55,7 +55,6 @@ METADATA_KEYS = {"shaker_sensor": int, "mass": float, "mode": int}
 _COLUMN_KINDS = {"force": "force", "f": "force", "accel": "accel", "a": "accel",
                  "disp": "disp", "p": "disp", "vel": "vel", "v": "vel"}
 _COLUMN_PATTERN = re.compile(r"^([a-z]+)(\d+)$")
-_CSV_NAMES = {"force": "force", "accel": "accel", "disp": "disp", "vel": "vel"}
 
 UFF_FORCE_TYPES = (13, 9)
 UFF_ACCEL_TYPE = 12
@@ -118,7 +117,7 @@ def format_csv(arrays: dict[str, np.ndarray], metadata: dict[str, np.ndarray], t
     columns = [arrays["t"][:, None]]
     for key, group in arrays.items():
         if key != "t":
-            names += [f"{_CSV_NAMES[key]}{k + 1}" for k in range(group.shape[1])]
+            names += [f"{key}{k + 1}" for k in range(group.shape[1])]
             columns.append(group)
     buffer = io.StringIO()
     np.savetxt(buffer, np.hstack(columns), fmt="%.17g", delimiter=",")
