@@ -39,13 +39,17 @@ from nlrdm.regression import RegressionProblem, Selection
 RULES = ("tolerance", "minimum")
 """Rules that choose one model from the best-per-size curve (see :func:`choose_size`)."""
 
-DEFAULT_TOLERANCE = (0.02, 1e-4)
+DEFAULT_TOLERANCE = (0.05, 1e-4)
 """Default (relative, absolute in NMSE %) tolerance of the ``"tolerance"`` rule.
 
-A model must beat ``best * (1 + 0.02) + 1e-4`` to justify its extra terms. Chosen by the
-recovery experiment in ``study/bench.py`` (:func:`study.bench.run_rule_check`): on known sparse
-models with 0.1-5 % noise a missing true term costs far more than 2 % of the residual, while the
-spurious terms a random half split admits gain less than 0.5 %.
+The smallest model with ``nmse <= best * (1 + 0.05) + 1e-4`` is chosen. Chosen by the recovery
+experiment :func:`study.bench.run_rule_check` (4 known sparse systems x noise 0.1, 0.5, 1, 2, 5 %
+x 5 seeds, N = 10,000): the bare minimum returned the true support in 0 of 100 cases (it always
+added spurious terms); relative 1e-3 found it in 95 % with white noise but 0 % with coloured
+(smooth) noise, 0.02 in 100 % / 98 %; 0.05 and 0.1 in 100 % / 100 %; from 0.2 on weak true terms
+(3 % of the linear force at 5 % noise) were dropped (90 %, at 1.0: 77 %). 0.05 sits inside that
+plateau. The absolute part keeps noise-free data, where ``best`` is round-off, from choosing
+among round-off differences: no real term changes the NMSE by less than 1e-4 %.
 """
 
 PIVOT_TOL = 1e-9
@@ -334,6 +338,16 @@ def choose_size(nmse_per_size: np.ndarray, rule: str = "tolerance",
     return int(np.flatnonzero(nmse_per_size <= best * (1.0 + relative) + absolute)[0])
 
 
+def choose_model(best_per_size: tuple[SizeBest, ...], rule: str = "tolerance",
+                 tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> SizeBest:
+    """The model ``rule`` picks from a best-per-size curve (sizes may be missing)."""
+    curve = np.full(max(best.size for best in best_per_size) + 1, np.inf)
+    for best in best_per_size:
+        curve[best.size] = best.nmse
+    size = choose_size(curve, rule, tolerance)
+    return next(best for best in best_per_size if best.size == size)
+
+
 def exhaustive_search(problem: RegressionProblem, max_size: int | None = None,
                       rule: str = "tolerance",
                       tolerance: tuple[float, float] = DEFAULT_TOLERANCE,
@@ -370,11 +384,7 @@ def exhaustive_search(problem: RegressionProblem, max_size: int | None = None,
         gram.train, gram.valid, max_size, pivot_tol, keep_scores, top_k or 0)
     per_size = _best_per_size(problem, best_sse, best_mask, gram.sse_to_nmse, max_size)
     top = _top(problem, top_sse.ravel(), top_mask.ravel(), gram.sse_to_nmse, top_k or 0)
-    curve = np.full(max_size + 1, np.inf)
-    for best in per_size:
-        curve[best.size] = best.nmse
-    size = choose_size(curve, rule, tolerance)
-    chosen = next(best for best in per_size if best.size == size)
+    chosen = choose_model(per_size, rule, tolerance)
     rule_text = rule if rule == "minimum" else f"tolerance(rel={tolerance[0]:g}, abs={tolerance[1]:g})"
     seconds = time.perf_counter() - start
     details = {"rule": rule_text, "subsets": int(scored), "skipped": int(skipped),
@@ -402,8 +412,8 @@ def _scored(problem: RegressionProblem, mask: int, sse: float, factor: float) ->
 
 
 def _best_per_size(problem, best_sse, best_mask, factor, max_size) -> tuple[SizeBest, ...]:
-    task = np.argmin(best_sse, axis=0)
     sizes = np.arange(max_size + 1)
+    task = np.argmin(best_sse[:, sizes], axis=0)
     sse, mask = best_sse[task, sizes], best_mask[task, sizes]
     found = [_scored(problem, mask[s], sse[s], factor) for s in sizes if np.isfinite(sse[s])]
     if not found:

@@ -1,0 +1,342 @@
+"""Speed, measured side by side in one run (issue 7), and the check of the search's selection rule.
+
+``python -m study bench [--json]`` calls :func:`main`. Each section of the benchmark is one function
+in :data:`SECTIONS` returning a list of JSON rows; the simulation benchmark goes in as
+``SECTIONS["simulation"]``.
+
+The exhaustive search is timed against
+
+* a plain loop of ``numpy.linalg.lstsq`` per subset (train half) and NMSE on the validation half,
+  timed on a random sample of subsets and **extrapolated** to all ``2**n`` (it would take hours);
+* mlxtend's ``ExhaustiveFeatureSelector`` with scikit-learn's ``LinearRegression`` on the same
+  predefined half split, ``c`` and ``k`` fixed in (n = 10 only, run in full).
+
+Data: known sparse modal equations (:func:`sparse_problem`) on smooth decaying three-mode
+responses, so the answers can also be checked against the truth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from itertools import combinations_with_replacement
+
+import numpy as np
+
+from nlrdm.regression import RegressionProblem, split_half
+from nlrdm.search import DEFAULT_TOLERANCE, choose_model, exhaustive_search
+
+FS_HZ = 1000.0
+"""Sampling rate of the synthetic records (Hz)."""
+
+FREQS_HZ = np.array([4.7, 7.3, 11.9])
+"""Natural frequencies of the three synthetic modes (Hz); unit modal masses."""
+
+ZETA = 0.01
+"""Damping ratio of the synthetic modes."""
+
+AMPLITUDE_M = 2e-3
+"""Peak modal displacement of the synthetic decays (m)."""
+
+
+@dataclass(frozen=True)
+class SparseSystem:
+    """A known sparse modal equation: which mode, which library, which true terms.
+
+    Parameters
+    ----------
+    mode : int
+        Equation of mode ``mode`` (1-based).
+    degrees : tuple of int
+        Monomial degrees of ``p1, p2, p3`` in the candidate library (``(3,)`` is Eq. 14).
+    terms : dict of str to float
+        True terms and the rms of their contribution as a fraction of the rms of ``k p_r``
+        (the sign alternates with the order).
+    """
+
+    mode: int
+    degrees: tuple[int, ...]
+    terms: dict[str, float]
+
+
+SYSTEMS = {
+    "duffing": SparseSystem(1, (3,), {"p1^3": 0.10}),
+    "coupled-1": SparseSystem(1, (3,), {"p1^3": 0.10, "p1^2*p2": 0.05, "p1*p2^2": 0.03}),
+    "coupled-2": SparseSystem(2, (3,), {"p2^3": 0.08, "p1^2*p2": 0.06, "p1*p2*p3": 0.03,
+                                        "p2*p3^2": 0.03}),
+    "quadratic-3": SparseSystem(3, (2, 3), {"p3^3": 0.08, "p3^2": 0.05, "p1*p3": 0.03}),
+}
+"""Known sparse models of the rule check: Eq. 14's library (10 terms) or degrees 2 and 3 (16)."""
+
+
+def modal_decay(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Smooth decaying responses of three modes, each mostly at its own frequency.
+
+    Returns
+    -------
+    p, v : ndarray, shape (n_samples, 3)
+        Modal displacements (m) and velocities (m/s), analytic.
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_samples) / FS_HZ
+    omega = 2.0 * np.pi * FREQS_HZ
+    weights = np.eye(3) + 0.3 * rng.random((3, 3))
+    phases = rng.uniform(0.0, 2.0 * np.pi, (3, 3))
+    decay = np.exp(-ZETA * omega * t[:, None])
+    p = np.zeros((n_samples, 3))
+    v = np.zeros((n_samples, 3))
+    for r in range(3):
+        for j in range(3):
+            phase = omega[j] * t + phases[r, j]
+            p[:, r] += weights[r, j] * decay[:, j] * np.sin(phase)
+            v[:, r] += weights[r, j] * decay[:, j] * omega[j] * (
+                np.cos(phase) - ZETA * np.sin(phase))
+    return AMPLITUDE_M * p, AMPLITUDE_M * v
+
+
+def monomials(signals: np.ndarray, names: tuple[str, ...], degrees: tuple[int, ...],
+              ) -> tuple[np.ndarray, tuple[str, ...]]:
+    """All monomials of the given degrees of the signal columns, with generated names.
+
+    Returns
+    -------
+    theta : ndarray, shape (N, n_terms)
+    term_names : tuple of str
+        ``"p1^2*p2"`` style names.
+    """
+    columns, term_names = [], []
+    for degree in degrees:
+        for combo in combinations_with_replacement(range(signals.shape[1]), degree):
+            columns.append(np.prod(signals[:, list(combo)], axis=1))
+            powers = [(j, combo.count(j)) for j in sorted(set(combo))]
+            term_names.append("*".join(names[j] + (f"^{k}" if k > 1 else "") for j, k in powers))
+    return np.column_stack(columns), tuple(term_names)
+
+
+def sparse_problem(system: SparseSystem, noise_percent: float, seed: int,
+                   n_samples: int = 10_000, coloured: bool = False) -> RegressionProblem:
+    """A modal equation with known sparse nonlinear terms and noise, split in random halves.
+
+    The target is ``y = c v_r + k p_r + sum_j A_j term_j + noise``; the noise has an rms of
+    ``noise_percent`` % of the clean target's, white or ``coloured`` (a 25-sample moving average,
+    as smooth as the residual of a band-limited integration).
+    """
+    rng = np.random.default_rng(seed)
+    p, v = modal_decay(n_samples, seed)
+    theta, names = monomials(p, ("p1", "p2", "p3"), system.degrees)
+    r = system.mode - 1
+    omega = 2.0 * np.pi * FREQS_HZ[r]
+    linear = 2.0 * ZETA * omega * v[:, r] + omega**2 * p[:, r]
+    scale = _rms(omega**2 * p[:, r])
+    y = linear.copy()
+    for i, (name, fraction) in enumerate(system.terms.items()):
+        column = theta[:, names.index(name)]
+        y += (-1.0) ** i * fraction * scale / _rms(column) * column
+    e = rng.standard_normal(n_samples)
+    if coloured:
+        e = np.convolve(e, np.ones(25) / 25.0, mode="same")
+    y += noise_percent / 100.0 * _rms(y) * e / _rms(e)
+    train, valid = split_half(n_samples, seed)
+    return RegressionProblem(theta, y, np.column_stack([v[:, r], p[:, r]]), names, ("c", "k"),
+                             train, valid)
+
+
+def true_coefficients(system: SparseSystem, problem: RegressionProblem) -> dict[str, float]:
+    """The coefficients :func:`sparse_problem` put in (recomputed from its columns)."""
+    r = system.mode - 1
+    scale = _rms((2.0 * np.pi * FREQS_HZ[r]) ** 2 * problem.forced[:, 1])
+    return {name: (-1.0) ** i * fraction * scale / _rms(problem.theta[:, problem.names.index(name)])
+            for i, (name, fraction) in enumerate(system.terms.items())}
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x**2)))
+
+
+def bench_problem(n_terms: int, n_samples: int, seed: int = 0) -> RegressionProblem:
+    """A problem with ``n_terms`` candidates: monomials of degree 2-3 of ``p1, p2, p3, v1``."""
+    system = SYSTEMS["coupled-1"]
+    base = sparse_problem(system, 1.0, seed, n_samples)
+    p, v = modal_decay(n_samples, seed)
+    signals = np.column_stack([p, v[:, 0] / (2.0 * np.pi * FREQS_HZ[0])])
+    theta, names = monomials(signals, ("p1", "p2", "p3", "v1"), (3, 2))
+    return RegressionProblem(theta[:, :n_terms], base.y, base.forced, names[:n_terms],
+                             base.forced_names, base.train, base.valid)
+
+
+def plain_nmse(problem: RegressionProblem, columns: tuple[int, ...]) -> float:
+    """The plain way: ``numpy.linalg.lstsq`` on the training half, NMSE (%) on the validation half."""
+    design = problem.design(columns, problem.train)
+    coefficients = np.linalg.lstsq(design, problem.y[problem.train], rcond=None)[0]
+    y_valid = problem.y[problem.valid]
+    residual = y_valid - problem.design(columns, problem.valid) @ coefficients
+    return float(100.0 * np.mean(residual**2) / np.var(y_valid))
+
+
+def _sample_subsets(n: int, count: int, rng: np.random.Generator) -> list[tuple[int, ...]]:
+    if 2**n <= count:
+        masks = range(2**n)
+    else:
+        masks = rng.choice(2**n, size=count, replace=False)
+    return [tuple(j for j in range(n) if (int(mask) >> j) & 1) for mask in masks]
+
+
+def _median_seconds(function: Callable[[], object], repeats: int) -> float:
+    seconds = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        seconds.append(time.perf_counter() - start)
+    return float(np.median(seconds))
+
+
+def _mlxtend_seconds(problem: RegressionProblem) -> tuple[float, dict[int, tuple[int, ...]]]:
+    """mlxtend's exhaustive selector on the same split, c and k fixed in; its best per size."""
+    from mlxtend.feature_selection import ExhaustiveFeatureSelector
+    from sklearn.linear_model import LinearRegression
+    from sklearn.model_selection import PredefinedSplit
+
+    rows = np.concatenate([problem.train, problem.valid])
+    fold = np.r_[np.full(problem.train.size, -1), np.zeros(problem.valid.size, int)]
+    x = np.hstack([problem.forced, problem.theta])[rows]
+    n_forced = problem.forced.shape[1]
+    selector = ExhaustiveFeatureSelector(
+        LinearRegression(fit_intercept=False), min_features=n_forced, max_features=x.shape[1],
+        print_progress=False, scoring="neg_mean_squared_error", cv=PredefinedSplit(fold),
+        fixed_features=tuple(range(n_forced)))
+    start = time.perf_counter()
+    selector.fit(x, problem.y[rows])
+    seconds = time.perf_counter() - start
+    best: dict[int, tuple[float, tuple[int, ...]]] = {}
+    for entry in selector.subsets_.values():
+        columns = tuple(sorted(j - n_forced for j in entry["feature_idx"] if j >= n_forced))
+        score = -float(entry["avg_score"])
+        if len(columns) not in best or score < best[len(columns)][0]:
+            best[len(columns)] = (score, columns)
+    return seconds, {size: columns for size, (_, columns) in best.items()}
+
+
+def bench_exhaustive(quick: bool = False) -> list[dict]:
+    """The search against the plain lstsq loop (sampled, extrapolated) and mlxtend (n = 10)."""
+    rng = np.random.default_rng(0)
+    sizes = (10, 16, 20) if quick else (10, 16, 20, 24)
+    samples = (5_000,) if quick else (5_000, 20_000)
+    repeats = 3 if quick else 7
+    exhaustive_search(bench_problem(10, 1_000))  # compile (or load the numba cache) first
+    rows = []
+    for n_samples in samples:
+        for n_terms in sizes:
+            problem = bench_problem(n_terms, n_samples)
+            result = exhaustive_search(problem)
+            seconds = _median_seconds(lambda p=problem: exhaustive_search(p),
+                                      repeats if n_terms < 24 else 3)
+            checked = _sample_subsets(n_terms, 2**10 if n_terms <= 10 else 200, rng)
+            checked += [best.columns for best in result.best_per_size]
+            start = time.perf_counter()
+            plain = {columns: plain_nmse(problem, columns) for columns in checked}
+            naive = (time.perf_counter() - start) / len(checked) * result.subsets
+            row = {"n_terms": n_terms, "n_samples": n_samples, "subsets": result.subsets,
+                   "seconds": seconds, "naive_seconds": naive,
+                   "naive_extrapolated_from": len(checked),
+                   "mlxtend_seconds": None, "identical": _identical(result, plain)}
+            if n_terms == 10 and not (quick and n_samples > 5_000):
+                row["mlxtend_seconds"], best = _mlxtend_seconds(problem)
+                row["identical"] = row["identical"] and all(
+                    best[b.size] == b.columns for b in result.best_per_size)
+            rows.append(row)
+    return rows
+
+
+def _identical(result, plain: dict[tuple[int, ...], float]) -> bool:
+    """Fast best-per-size scores equal the loop's, and no checked subset of a size beats them."""
+    for best in result.best_per_size:
+        reference = plain[best.columns]
+        if not math.isclose(best.nmse, reference, rel_tol=1e-9):
+            return False
+        if any(score < reference * (1 - 1e-9) for columns, score in plain.items()
+               if len(columns) == best.size):
+            return False
+    return True
+
+
+SECTIONS: dict[str, Callable[[bool], list[dict]]] = {"exhaustive": bench_exhaustive}
+"""Benchmark sections: name -> function(quick) returning JSON rows."""
+
+
+def run_bench(quick: bool = False) -> dict:
+    """Every section of the benchmark, as the JSON object ``python -m study bench --json`` prints."""
+    return {name: section(quick) for name, section in SECTIONS.items()}
+
+
+def format_bench(result: dict) -> str:
+    """The exhaustive-search table, ratios and the extrapolation said in words."""
+    lines = ["Exhaustive search (c, k always in; seconds = median of repeats, Gram build included)",
+             f"{'n':>3} {'N':>6} {'subsets':>9} {'seconds':>9} {'subsets/s':>10} "
+             f"{'plain loop s*':>13} {'x loop':>9} {'mlxtend s':>9} {'x mlxtend':>9} identical"]
+    for row in result.get("exhaustive", []):
+        mlx = row["mlxtend_seconds"]
+        lines.append(
+            f"{row['n_terms']:>3} {row['n_samples']:>6} {row['subsets']:>9} "
+            f"{row['seconds']:>9.4f} {row['subsets'] / row['seconds']:>10.3g} "
+            f"{row['naive_seconds']:>13.4g} {row['naive_seconds'] / row['seconds']:>9.3g} "
+            + (f"{mlx:>9.3f} {mlx / row['seconds']:>9.3g}" if mlx else f"{'-':>9} {'-':>9}")
+            + f" {row['identical']}")
+    lines.append("* plain loop: numpy.linalg.lstsq per subset, timed on the sampled subsets "
+                 "(naive_extrapolated_from) and extrapolated to all of them.")
+    return "\n".join(lines)
+
+
+def run_rule_check(noises: tuple[float, ...] = (0.1, 0.5, 1.0, 2.0, 5.0),
+                   seeds: tuple[int, ...] = (0, 1, 2, 3, 4),
+                   tolerances: tuple[tuple[float, float], ...] = (
+                       (0.0, 0.0), (1e-3, 0.0), (0.01, 0.0), (0.02, 1e-4), (0.05, 0.0),
+                       (0.05, 1e-4), (0.1, 1e-4), (0.2, 0.0), (0.5, 0.0), (1.0, 0.0)),
+                   n_samples: int = 10_000) -> dict:
+    """How often each rule returns the true support of :data:`SYSTEMS`, white and coloured noise.
+
+    Returns
+    -------
+    dict
+        ``{"cases": int, "rates": [{"tolerance": [rel, abs], "white": rate, "coloured": rate}]}``
+        where a rate is the fraction of (system, noise, seed) cases whose chosen subset is exactly
+        the true support; ``(0, 0)`` is the bare minimum.
+    """
+    hits = {(tol, colour): 0 for tol in tolerances for colour in (False, True)}
+    cases = 0
+    for system in SYSTEMS.values():
+        for noise in noises:
+            for seed in seeds:
+                cases += 1
+                for colour in (False, True):
+                    problem = sparse_problem(system, noise, seed, n_samples, colour)
+                    result = exhaustive_search(problem)
+                    truth = set(system.terms)
+                    for tol in tolerances:
+                        chosen = choose_model(result.best_per_size, "tolerance", tol)
+                        hits[tol, colour] += set(chosen.terms) == truth
+    return {"cases": cases, "default": list(DEFAULT_TOLERANCE),
+            "rates": [{"tolerance": list(tol), "white": hits[tol, False] / cases,
+                       "coloured": hits[tol, True] / cases} for tol in tolerances]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m study bench [--json] [--quick] [--rules]``."""
+    parser = argparse.ArgumentParser(prog="python -m study bench")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--quick", action="store_true", help="fewer sizes and repeats")
+    parser.add_argument("--rules", action="store_true", help="the selection-rule check instead")
+    args = parser.parse_args(argv)
+    result = run_rule_check() if args.rules else run_bench(args.quick)
+    if args.json or args.rules:
+        print(json.dumps(result, indent=1))
+    else:
+        print(format_bench(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
