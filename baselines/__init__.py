@@ -18,10 +18,11 @@ from nlrdm.regression import RegressionProblem, Selection
 from .backward import select_backward
 from .forward import select_forward
 from .orthogonal import frols, select_orthogonal
-from .sindy import fit_pysindy_model, select_sindy, select_sindy_ssr
+from .sindy import fit_pysindy_model, select_sindy, select_sindy_sr3, select_sindy_ssr
 
 METHODS: dict[str, Callable[..., Selection]] = {
     "sindy": select_sindy,
+    "sindy_sr3": select_sindy_sr3,
     "sindy_ssr": select_sindy_ssr,
     "forward": select_forward,
     "backward": select_backward,
@@ -44,4 +45,4 @@ def select(method: str, problem: RegressionProblem, **options) -> Selection:
 
 
 __all__ = ["METHODS", "fit_pysindy_model", "frols", "select", "select_backward",
-           "select_forward", "select_orthogonal", "select_sindy", "select_sindy_ssr"]
+           "select_forward", "select_orthogonal", "select_sindy", "select_sindy_sr3", "select_sindy_ssr"]

@@ -2,11 +2,12 @@
 
 Two uses of pysindy:
 
-- :func:`select_sindy` (STLSQ) and :func:`select_sindy_ssr` (SSR) run a pysindy optimizer
-  directly on the problem's candidate matrix. The forced columns are partialled out of the
-  candidates and the target on the training rows first (:func:`baselines._path.partial_out`), so
-  ``c`` and ``k`` are never thresholded; columns and target are scaled to unit norm, so a
-  threshold is a share of the non-(c, k) target, whatever the units of the terms.
+- :func:`select_sindy` (STLSQ), :func:`select_sindy_sr3` (SR3) and :func:`select_sindy_ssr`
+  (SSR) run a pysindy optimizer directly on the problem's candidate matrix. The forced columns
+  are partialled out of the candidates and the target on the training rows first
+  (:func:`baselines._path.partial_out`), so ``c`` and ``k`` are never thresholded; columns and
+  target are scaled to unit norm, so a threshold is a share of the non-(c, k) target, whatever
+  the units of the terms.
 - :func:`fit_pysindy_model` runs pysindy's own ``SINDy`` model as a user of pysindy would: modal
   states, the modal force as control input, pysindy's differentiation and polynomial library, and
   reads the ``v_r'`` equation back into our term names.
@@ -19,13 +20,15 @@ from time import perf_counter
 
 import numpy as np
 import pysindy as ps
+from sklearn.base import clone
+from sklearn.exceptions import ConvergenceWarning
 
 from nlrdm.errors import OptionError
 from nlrdm.library import parse_term
 from nlrdm.regression import RegressionProblem, Selection
 from nlrdm.search import DEFAULT_TOLERANCE
 
-from ._path import check_rule, choose_on_path, partial_out, select_on_path
+from ._path import Residualised, check_rule, choose_on_path, partial_out, select_on_path
 
 RULES = ("validation", "threshold")
 SSR_RULES = ("validation", "inflection")
@@ -70,20 +73,106 @@ def select_sindy(problem: RegressionProblem, rule: str = "validation", threshold
     Selection
         Least-squares refit of the chosen support (with c and k) on the training half.
     """
+    if alpha < 0.0:
+        raise OptionError(f"alpha must be non-negative, got {alpha}")
+    optimizer = ps.STLSQ(alpha=alpha)
+    return _select_thresholded(problem, "sindy", optimizer, "threshold", rule, threshold,
+                               n_thresholds, tolerance, {"optimizer": "STLSQ", "alpha": alpha})
+
+
+def select_sindy_sr3(problem: RegressionProblem, rule: str = "validation", threshold: float = 0.02,
+                     nu: float = 1.0, n_thresholds: int = 30, max_iter: int = 1000,
+                     tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> Selection:
+    """SINDy with sparse relaxed regularised regression (pysindy ``SR3``, L0) on the training half.
+
+    SR3 relaxes the coefficients ``w`` to ``u`` with ``|w - u|^2 / (2 nu)`` and hard-thresholds
+    ``u`` (L0 weight ``threshold^2 / (2 nu)``, i.e. threshold ``threshold`` on ``u``). It runs on
+    the residualised, unit-norm candidates (c and k partialled out, never thresholded) for the
+    same sweep of thresholds as :func:`select_sindy`; the model is taken by ``rule``:
+
+    - ``"validation"`` (default, shared by every method): the smallest support on the sweep whose
+      validation NMSE is within ``best * (1 + relative) + absolute`` of the best.
+    - ``"threshold"``: classical: the support SR3 returns for the one given ``threshold``.
+
+    SR3 runs that stop at ``max_iter`` without meeting pysindy's tolerance are counted in
+    ``details["not_converged"]`` rather than raised.
+
+    Parameters
+    ----------
+    problem : RegressionProblem
+        The modal equation's regression and its half split.
+    rule : {"validation", "threshold"}
+        Stopping rule.
+    threshold : float
+        Threshold of the ``"threshold"`` rule on the relaxed coefficients (dimensionless, as in
+        :func:`select_sindy`).
+    nu : float
+        Relaxation parameter of SR3 (dimensionless).
+    n_thresholds : int
+        Number of geometric thresholds in the sweep.
+    max_iter : int
+        Iteration limit of each SR3 run.
+    tolerance : (float, float)
+        Relative and absolute (NMSE %) tolerance of the ``"validation"`` rule.
+    """
+    if nu <= 0.0 or max_iter < 1:
+        raise OptionError(f"bad SR3 options: nu={nu}, max_iter={max_iter}")
+    optimizer = ps.SR3(regularizer="L0", relax_coeff_nu=nu, max_iter=max_iter, unbias=True)
+    return _select_thresholded(problem, "sindy_sr3", optimizer, "reg_weight_lam", rule, threshold,
+                               n_thresholds, tolerance, {"optimizer": "SR3", "nu": nu})
+
+
+def _select_thresholded(problem: RegressionProblem, method: str, optimizer, parameter: str,
+                        rule: str, threshold: float, n_thresholds: int,
+                        tolerance: tuple[float, float], details: dict) -> Selection:
+    """Run a thresholding optimizer at one threshold, or along a sweep chosen by validation."""
     check_rule(rule, RULES)
-    if n_thresholds < 2 or threshold < 0.0 or alpha < 0.0:
-        raise OptionError(f"bad STLSQ options: n_thresholds={n_thresholds}, "
-                          f"threshold={threshold}, alpha={alpha}")
+    if n_thresholds < 2 or threshold < 0.0:
+        raise OptionError(f"bad threshold options: n_thresholds={n_thresholds}, "
+                          f"threshold={threshold}")
     start = perf_counter()
     residual = partial_out(problem)
+    thresholds = (np.array([threshold]) if rule == "threshold"
+                  else _threshold_sweep(residual.theta, residual.y, n_thresholds))
+    path, failures = [], 0
+    for value in thresholds:
+        support, converged = _thresholded_support(residual, optimizer, parameter, value)
+        path.append(support)
+        failures += not converged
+    details = dict(details, thresholds=thresholds.tolist(), not_converged=failures)
     if rule == "threshold":
-        support = _stlsq_support(residual.theta, residual.y, threshold, alpha)
-        return Selection.refit(problem, "sindy", support, perf_counter() - start,
-                               {"rule": rule, "threshold": threshold, "alpha": alpha})
-    thresholds = _threshold_sweep(residual.theta, residual.y, n_thresholds)
-    path = [_stlsq_support(residual.theta, residual.y, value, alpha) for value in thresholds]
-    details = {"optimizer": "STLSQ", "alpha": alpha, "thresholds": thresholds.tolist()}
-    return select_on_path(problem, "sindy", path, start, tolerance, details)
+        details["rule"] = rule
+        return Selection.refit(problem, method, path[0], perf_counter() - start, details)
+    return select_on_path(problem, method, path, start, tolerance, details)
+
+
+def _thresholded_support(residual: Residualised, optimizer, parameter: str,
+                         threshold: float) -> tuple[tuple[int, ...], bool]:
+    """Support a pysindy optimizer keeps at one threshold, and whether it converged.
+
+    ``parameter`` is ``"threshold"`` (STLSQ) or ``"reg_weight_lam"`` (SR3, L0 weight
+    ``threshold^2 / (2 nu)``). An empty support is a valid answer: STLSQ's warning that the
+    threshold removed every term is silenced.
+    """
+    value = threshold
+    if parameter == "reg_weight_lam":
+        value = ps.SR3.calculate_l0_weight(threshold, optimizer.relax_coeff_nu)
+    fitted = clone(optimizer)
+    # pysindy's set_params returns None, unlike scikit-learn's
+    fitted.set_params(**{parameter: value})
+    if parameter == "threshold":
+        fitted.set_params(max_iter=residual.theta.shape[1] + 2)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ConvergenceWarning)
+        warnings.filterwarnings("ignore", message="Sparsity parameter is too big")
+        fitted.fit(residual.theta, residual.y)
+    converged = True
+    for caught_warning in caught:
+        if issubclass(caught_warning.category, ConvergenceWarning):
+            converged = False
+        else:
+            warnings.warn(caught_warning.message, caught_warning.category, stacklevel=2)
+    return _support(fitted.coef_), converged
 
 
 def select_sindy_ssr(problem: RegressionProblem, rule: str = "validation", alpha: float = 0.0,
@@ -124,17 +213,6 @@ def select_sindy_ssr(problem: RegressionProblem, rule: str = "validation", alpha
     details["rule"] = rule
     return Selection.refit(problem, "sindy_ssr", _support(optimizer.coef_),
                            perf_counter() - start, details)
-
-
-def _stlsq_support(theta: np.ndarray, y: np.ndarray, threshold: float,
-                   alpha: float) -> tuple[int, ...]:
-    """Support STLSQ keeps at one threshold (an empty support is a valid answer)."""
-    optimizer = ps.STLSQ(threshold=threshold, alpha=alpha, max_iter=theta.shape[1] + 2)
-    with warnings.catch_warnings():
-        # STLSQ warns when the threshold removes every term: here that is the empty model.
-        warnings.filterwarnings("ignore", message="Sparsity parameter is too big")
-        optimizer.fit(theta, y)
-    return _support(optimizer.coef_)
 
 
 def _threshold_sweep(theta: np.ndarray, y: np.ndarray, n_thresholds: int) -> np.ndarray:

@@ -12,7 +12,15 @@ from sklearn.linear_model import LinearRegression
 from sysidentpy.model_structure_selection import FROLS
 from threadpoolctl import threadpool_limits
 
-from baselines import METHODS, fit_pysindy_model, frols, select, select_sindy, select_sindy_ssr
+from baselines import (
+    METHODS,
+    fit_pysindy_model,
+    frols,
+    select,
+    select_sindy,
+    select_sindy_sr3,
+    select_sindy_ssr,
+)
 from baselines._path import choose_on_path, partial_out
 from baselines._stepwise import Step, stepwise_path, stop_classical
 from baselines.backward import select_backward
@@ -235,6 +243,13 @@ def test_sindy_threshold_rule_keeps_all_at_zero_and_none_above_every_coefficient
     assert len(select_sindy(noisy, rule="threshold", threshold=0.0).terms) == 10
     assert select_sindy(problem, rule="threshold", threshold=10.0).terms == ()
     assert set(select_sindy(problem, rule="threshold", threshold=0.02).terms) == set(TRUE_TERMS)
+
+
+def test_sindy_sr3_threshold_rule_is_a_hard_threshold_on_the_relaxed_coefficients(problem):
+    assert select_sindy_sr3(problem, rule="threshold", threshold=10.0).terms == ()
+    selection = select_sindy_sr3(problem, rule="threshold", threshold=0.02)
+    assert set(selection.terms) == set(TRUE_TERMS)
+    assert selection.details["not_converged"] == 0
 
 
 def test_sindy_ssr_inflection_rule_returns_a_model_from_its_history(problem):
