@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 from nlrdm.errors import OptionError
 from nlrdm.regression import RegressionProblem, Selection
+from nlrdm.search import select_exhaustive
 
 from .backward import select_backward
 from .forward import select_forward
@@ -21,6 +22,7 @@ from .orthogonal import frols, select_orthogonal
 from .sindy import fit_pysindy_model, select_sindy, select_sindy_sr3, select_sindy_ssr
 
 METHODS: dict[str, Callable[..., Selection]] = {
+    "exhaustive": select_exhaustive,
     "sindy": select_sindy,
     "sindy_sr3": select_sindy_sr3,
     "sindy_ssr": select_sindy_ssr,
@@ -28,7 +30,7 @@ METHODS: dict[str, Callable[..., Selection]] = {
     "backward": select_backward,
     "orthogonal": select_orthogonal,
 }
-"""Method name -> selection function (the exhaustive search lives in :mod:`nlrdm.search`)."""
+"""Method name -> selection function; ``"exhaustive"`` is the core's :mod:`nlrdm.search`."""
 
 
 def select(method: str, problem: RegressionProblem, **options) -> Selection:

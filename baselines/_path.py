@@ -36,7 +36,7 @@ class Residualised:
     column_norms : ndarray, shape (n_candidates,)
         Norms of the residualised candidate columns before scaling.
     target_norm : float
-        Norm of the residualised target before scaling (N * sqrt(samples)).
+        Norm of the residualised target before scaling (N).
     """
 
     theta: np.ndarray

@@ -72,6 +72,13 @@ def _problem(n: int = 600, seed: int = 0, noise: float = 0.0,
     return RegressionProblem(theta, y, forced, names, ("c", "k"), train, valid)
 
 
+def _rescored(selection, problem: RegressionProblem) -> float:
+    """Validation NMSE of a Selection's own coefficients, recomputed from scratch."""
+    coefficients = np.array([selection.forced["c"], selection.forced["k"]]
+                            + [selection.coefficients[name] for name in selection.terms])
+    return problem.score(selection.columns(problem), coefficients)
+
+
 @pytest.fixture(scope="module", autouse=True)
 def _single_threaded_blas():
     # these matrices are small: on 2 shared cores, threaded BLAS is 20x slower, not faster
@@ -92,11 +99,8 @@ def test_contract_every_method_returns_a_consistent_selection(method, problem):
     assert list(selection.terms) == sorted(selection.terms, key=problem.names.index)
     assert set(selection.forced) == {"c", "k"}
     assert np.isfinite([selection.nmse_train, selection.nmse_valid, selection.seconds]).all()
-    noisy = _problem(noise=0.02)
-    columns = selection.columns(noisy)
-    coefficients = np.array([selection.forced["c"], selection.forced["k"]]
-                            + [selection.coefficients[name] for name in selection.terms])
-    assert selection.nmse_valid == pytest.approx(noisy.score(columns, coefficients), rel=1e-12)
+    assert selection.nmse_valid == pytest.approx(_rescored(selection, _problem(noise=0.02)),
+                                                 rel=1e-12)
     json.dumps(selection.details, allow_nan=False)
 
 
@@ -115,7 +119,8 @@ def test_correlated_candidates_defeat_the_greedy_forward_methods_only(method):
     # Noise-free, p2 half a copy of p1: the true model is exact, but forward regression and FROLS
     # enter the single monomial that best explains p1^3 + p1^2*p2 + p2^3 first, a wrong term
     # they can never drop, so their path never holds the true support alone. Backward
-    # elimination and the thresholding methods start from the full model and do find it.
+    # elimination and the thresholding methods start from the full model, and the exhaustive
+    # search sees every subset: they do find it.
     selection = select(method, _problem(n=800, seed=4, correlated=True))
     greedy_forward = method in ("forward", "orthogonal")
     assert (set(selection.terms) == set(TRUE_TERMS)) != greedy_forward
@@ -145,7 +150,9 @@ def test_partial_out_gives_the_full_regressions_candidate_coefficients():
 def test_path_rule_matches_the_exhaustive_searchs_rule_per_size():
     scores = [5.0, 1.2, 1.0, 1.01, 0.99]
     sizes = [0, 1, 2, 3, 4]
-    assert choose_on_path(sizes, scores, (0.02, 1e-4)) == choose_size(np.array(scores))
+    assert choose_on_path(sizes, scores, (0.02, 1e-4)) == choose_size(np.array(scores),
+                                                                      tolerance=(0.02, 1e-4))
+    assert choose_on_path(sizes, scores) == choose_size(np.array(scores))
     # several models of one size: the best of that size represents it
     assert choose_on_path([0, 2, 2, 3], [5.0, 3.0, 1.0, 0.995], (0.02, 0.0)) == 2
 
@@ -315,10 +322,8 @@ def test_pysindy_model_recovers_the_modal_equation_with_its_own_differentiation(
         assert selection.coefficients[name] == pytest.approx(truth[name], rel=1e-2)
     assert selection.details["force_coefficient_times_mass"] == pytest.approx(1.0, rel=1e-3)
     assert selection.details["unmapped"] == {}
-    columns = selection.columns(problem)
-    coefficients = np.array([selection.forced["c"], selection.forced["k"]]
-                            + [selection.coefficients[name] for name in selection.terms])
-    assert selection.nmse_valid == pytest.approx(problem.score(columns, coefficients), rel=1e-12)
+    assert selection.nmse_valid == pytest.approx(_rescored(selection, problem), rel=1e-12)
+    json.dumps(selection.details, allow_nan=False)
 
 
 def test_pysindy_fixed_threshold_is_the_classical_rule_and_can_drop_damping(duffing):
