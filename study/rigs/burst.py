@@ -33,7 +33,7 @@ KINDS = ("sine", "chirp")
 #: Default burst amplitude (N, shaker 1) per rig and mode: modes 1-2 clearly nonlinear (a few mm
 #: of modal displacement, visible frequency shift), mode 3 mild, modes 4-5 linear.
 DEFAULT_LEVELS = {"wing": {1: 2.5, 2: 3.0, 3: 10.0, 4: 1.0, 5: 3.0},
-                  "replica": {1: 1.5, 2: 1.5, 3: 6.0, 4: 10.0, 5: 10.0}}
+                  "replica": {1: 5.0, 2: 5.0, 3: 2.0, 4: 1.0, 5: 3.0}}
 #: Chirp band ``(f_r1, f_r2)`` as multiples of the linear natural frequency (Eq. 13).
 CHIRP_BAND = {"wing": {1: (0.98, 1.08), 2: (0.98, 1.14)},
               "replica": {1: (0.98, 1.09), 2: (0.98, 1.12)}}

@@ -8,17 +8,30 @@ modes 1, 3, 5 symmetric and 2, 4 antisymmetric, with a slight asymmetry at the s
 the MMIF patterns of the exact FRF are 1:0.94, 1:-0.89, 1:1.09, 1:-1.07, 1:1.12 (paper:
 1:0.95, 1:-0.90, 1:1.10, 1:-1.08, 1:1.12) and appropriated forcing leaks into the other modes.
 
-Validity envelope (measured with :func:`study.rigs.burst.appropriated_burst`, default record
-layout, the replica's own force patterns; see ``tests/test_rigs.py``): Eq. 15 is a fit to data in
-which one nonlinear mode moved up to about +-4 mm and the others far less, and its cross-coupling
-terms are not energy-conserving. The whole coupled model stays bounded for appropriated bursts up
-to the amplitudes in :data:`STABLE_LEVELS` and diverges (``IntegrationError``) above
-:data:`UNSTABLE_LEVELS`. To generate data for one mode's equation exactly outside that envelope,
-use ``nonlinear_modes=(r,)``: mode ``r`` keeps its Eq. 15 equation, the others are linear.
+Validity envelope. Eq. 15 is a fit to data in which one nonlinear mode moved up to about +-4 mm
+and the others far less, and its cross-coupling terms are not energy-conserving (no potential),
+so the coupled model can pump energy into mode 3 and blow up. Measured with
+:func:`study.rigs.burst.appropriated_burst` (default kinds, bands and record layout, the
+replica's own MMIF patterns), amplitude A0 on shaker 1, peak modal displacements in mm:
+
+=====  ======================  ==================================  ============================
+mode   burst                   largest bounded A0 (peaks)          diverges (terms driving it)
+=====  ======================  ==================================  ============================
+1      chirp 0.98-1.09 f1      75 N (p1 5.4, p3 0.76)              85-150 N (p1*p2*p3, p1^2*p3)
+2      chirp 0.98-1.12 f2      15.5 N (p2 2.6, p1 0.93)            16-40 N (p2*p3^2, p1*p2*p3)
+3      sine at f3              3.0 N (p3 2.0, p1 0.01)             3.1 N up (p2*p3^2, p2^3)
+=====  ======================  ==================================  ============================
+
+Divergence raises ``IntegrationError`` (``|p|`` or ``|v|`` above 10). Mode 3 is the fragile one:
+the coupled model cannot follow a mode-3 burst beyond about 2 mm although the paper's data
+reached +-4 mm. Eq. 16 (direct terms only) is bounded at every level. To generate data for one
+mode's equation exactly outside that envelope,
+use :meth:`ReplicaRig.single_equation`: mode ``r`` keeps its Eq. 15 equation, the others are linear.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,11 +42,13 @@ from nlrdm.io import PhysicalRecord
 from nlrdm.library import encode, parse_term
 from nlrdm.simulate import ModalResponse, simulate_modal
 from study.rigs.wing import (
+    OVERSAMPLE,
     ModalTruth,
     RigModes,
     WingDesign,
     checked_force,
     noisy_record,
+    oversampled,
 )
 
 MASS = (2.00, 2.36, 1.51, 0.94, 1.03)                   # kg, Table 1 / Eq. 15
@@ -63,11 +78,11 @@ SHAPES = np.array([
     [-1.000, 1.000, 0.203, -0.026, 0.003],
 ])
 SHAKER_SENSOR = (2, 4)
-#: Appropriated-burst amplitudes (N per unit pattern) at which the coupled Eq. 15 stays bounded,
-#: and above which it diverges, per mode (filled from the envelope scan; see module docstring).
-STABLE_LEVELS = {1: 0.0, 2: 0.0, 3: 0.0}
-UNSTABLE_LEVELS = {1: 0.0, 2: 0.0, 3: 0.0}
-_BOUND = 1.0  # |p| (m) or |v| (m/s) beyond which a modal response has diverged
+#: Appropriated-burst amplitudes (N on shaker 1, default burst of each mode) with margin inside
+#: and outside the measured stability threshold of the coupled Eq. 15 (module docstring).
+STABLE_LEVELS = {1: 70.0, 2: 14.0, 3: 2.5}
+UNSTABLE_LEVELS = {1: 90.0, 2: 18.0, 3: 4.0}
+_BOUND = 10.0  # |p| (m) or |v| (m/s) beyond which a modal response has diverged
 
 
 @dataclass(frozen=True)
@@ -129,35 +144,41 @@ class ReplicaRig:
         H = np.einsum("ir,fr,jr->fij", self.shapes, modal, self.shapes_at_shakers)
         return FRF(freq_hz, H, np.ones(H.shape[:2]), np.ones(freq_hz.size), 1)
 
-    def modal_response(self, force: np.ndarray, nonlinear_modes: tuple[int, ...] | None = None,
-                       substeps: int = 4) -> ModalResponse:
-        """Integrate the modal equations under shaker forces ``force`` (N, 2).
+    def single_equation(self, mode: int) -> ReplicaRig:
+        """The same rig with only mode ``mode``'s nonlinear equation; the other modes linear.
 
-        Parameters
-        ----------
-        nonlinear_modes : tuple of int, optional
-            Modes that keep their nonlinear terms (default: all); the others are linear. With a
-            single mode ``(r,)`` the data follow mode r's equation exactly, whatever the level.
-        substeps : int
-            RK4 steps per sample.
+        Data from it follow that mode's Eq. 15 equation exactly (with the other modes' linear
+        responses as inputs) at levels where the whole coupled Eq. 15 diverges.
+        """
+        if not 1 <= mode <= self.mass.size:
+            raise OptionError(f"mode {mode} outside 1..{self.mass.size}")
+        terms = tuple(dict(t) if r == mode else {} for r, t in enumerate(self.terms, start=1))
+        return dataclasses.replace(self, terms=terms)
+
+    def modal_response(self, force: np.ndarray, substeps: int = 4) -> ModalResponse:
+        """Integrate the modal equations (RK4) under shaker forces ``force`` (N, 2).
+
+        The force is integrated as the band-limited signal its samples stand for
+        (:func:`study.rigs.wing.oversampled`), ``substeps`` RK4 steps per sample overall.
 
         Raises
         ------
         IntegrationError
-            When the coupled model diverges (``|p|`` or ``|v|`` above 1).
+            When the coupled model diverges (``|p|`` or ``|v|`` above 10).
         """
         force = checked_force(force, 2)
-        keep = range(1, self.mass.size + 1) if nonlinear_modes is None else nonlinear_modes
-        names = sorted({name for r in keep for name in self.terms[r - 1]})
-        coeffs = np.array([[self.terms[r].get(name, 0.0) if r + 1 in keep else 0.0 for name in names]
-                           for r in range(self.mass.size)]).reshape(self.mass.size, len(names))
+        names = sorted({name for t in self.terms for name in t})
+        coeffs = np.array([[t.get(name, 0.0) for name in names] for t in self.terms])
         code = encode([parse_term(name) for name in names])
-        return simulate_modal(self.mass, self.c, self.k, code, coeffs,
-                              force @ self.shapes_at_shakers, 1.0 / self.fs, substeps=substeps,
-                              bound=_BOUND, names=names)
+        modal_force = oversampled(force @ self.shapes_at_shakers, OVERSAMPLE)
+        response = simulate_modal(self.mass, self.c, self.k, code,
+                                  coeffs.reshape(self.mass.size, len(names)), modal_force,
+                                  1.0 / (OVERSAMPLE * self.fs),
+                                  substeps=max(1, substeps // OVERSAMPLE), bound=_BOUND,
+                                  names=names)
+        return ModalResponse(*(a[::OVERSAMPLE] for a in (response.p, response.v, response.a)))
 
-    def simulate(self, force: np.ndarray, noise: float = 0.0, seed: int = 0,
-                 nonlinear_modes: tuple[int, ...] | None = None) -> PhysicalRecord:
+    def simulate(self, force: np.ndarray, noise: float = 0.0, seed: int = 0) -> PhysicalRecord:
         """Shaker test: physical record ``accel = Phi a`` with noise (fraction of RMS).
 
         Parameters
@@ -167,10 +188,8 @@ class ReplicaRig:
         noise : float
             Gaussian noise on every channel, as a fraction of the channel's RMS.
         seed : int
-        nonlinear_modes : tuple of int, optional
-            See :meth:`modal_response`.
         """
-        response = self.modal_response(force, nonlinear_modes)
+        response = self.modal_response(force)
         return noisy_record(np.asarray(force, dtype=float), response.a @ self.shapes.T,
                             self.shaker_sensor, self.fs, noise, seed)
 

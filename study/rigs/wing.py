@@ -31,6 +31,7 @@ from math import factorial
 
 import numpy as np
 from scipy.linalg import eigh
+from scipy.signal import resample_poly
 
 from nlrdm.errors import OptionError
 from nlrdm.frf import FRF
@@ -44,6 +45,7 @@ TABLE1_MODAL_MASS = (2.00, 2.36, 1.51, 0.94, 1.03)
 PYLON_COEFFS = ((-0.01, 7.70e3, 3.39e5, 3.28e8),   # Eq. 11, store 1: (c0, c1, c2, c3) in N, m
                 (0.48, 7.39e3, 4.87e5, 3.65e8))    # Eq. 12, store 2
 N_RIGID = 3  # heave, roll, sway
+OVERSAMPLE = 4  # integration grid per sample (see oversampled)
 
 
 @dataclass(frozen=True)
@@ -443,12 +445,17 @@ class WingRig:
                             noise, seed)
 
     def response(self, force: np.ndarray, substeps: int = 8) -> PhysicalResponse:
-        """Noise-free response of every DOF to shaker forces ``force`` (N, 2), from ``x_eq``."""
+        """Noise-free response of every DOF to shaker forces ``force`` (N, 2), from ``x_eq``.
+
+        The force is integrated as the band-limited signal its samples stand for
+        (:func:`oversampled`), ``substeps`` Newmark steps per sample overall.
+        """
+        force = oversampled(checked_force(force, 2), OVERSAMPLE)
         springs = Springs(self.pylon_direction, self.pylon_coeffs)
-        return integrate_physical(self.M, self.C, self.K,
-                                  checked_force(force, 2) @ self.shaker_forcing.T,
-                                  1.0 / self.fs, springs=springs, x0=self.x_eq,
-                                  substeps=substeps)
+        response = integrate_physical(self.M, self.C, self.K, force @ self.shaker_forcing.T,
+                                      1.0 / (OVERSAMPLE * self.fs), springs=springs,
+                                      x0=self.x_eq, substeps=max(1, substeps // OVERSAMPLE))
+        return PhysicalResponse(*(a[::OVERSAMPLE] for a in (response.x, response.v, response.a)))
 
     def modal_coordinates(self, x: np.ndarray, n: int = 5) -> np.ndarray:
         """True modal displacements ``p`` (N, n) of physical states ``x`` (N, n_dof).
@@ -583,6 +590,27 @@ def checked_force(force: np.ndarray, n_shakers: int) -> np.ndarray:
     if not np.all(np.isfinite(force)):
         raise OptionError("force contains non-finite values")
     return force
+
+
+def oversampled(force: np.ndarray, factor: int) -> np.ndarray:
+    """Band-limited interpolation of sampled forces onto a grid ``factor`` times finer.
+
+    Integrators interpolate the force linearly between samples, which at 1024 Hz weakens a
+    132 Hz component by ``(omega dt)^2 / 12`` = 6 % and feeds images near ``k fs +- f`` into
+    the stiff finite-element modes; on the finer grid both shrink by ``factor^2``.
+
+    Parameters
+    ----------
+    force : numpy.ndarray, shape (N, S)
+    factor : int
+
+    Returns
+    -------
+    numpy.ndarray, shape (factor * (N - 1) + 1, S)
+        Same values at the original samples' times (to the interpolation filter's accuracy).
+    """
+    fine = resample_poly(force, factor, 1, axis=0)
+    return np.ascontiguousarray(fine[: factor * (force.shape[0] - 1) + 1])
 
 
 def noisy_record(force: np.ndarray, accel: np.ndarray, shaker_sensor: np.ndarray, fs: float,
