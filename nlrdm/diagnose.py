@@ -263,7 +263,7 @@ class DiagnosisReport:
 
 @dataclass(frozen=True)
 class _Context:
-    """The record, its states, the model's terms and the split: what every trial shares."""
+    """The record, its states, the model's terms and regression: what every trial shares."""
 
     record: ModalRecord
     states: ModalStates
@@ -271,23 +271,33 @@ class _Context:
     terms: tuple[Term, ...]
     present: frozenset[str]
     seed: int
+    base: RegressionProblem
 
 
-def _context(record: ModalRecord, equation: ModalEquation, seed: int | None) -> _Context:
+def _context(record: ModalRecord, equation: ModalEquation, seed: int | None,
+             start: float | None) -> _Context:
     if equation.mode != record.mode:
         raise OptionError(f"the model is of mode {equation.mode}, the record appropriates {record.mode}")
     band = equation.extra.get("band_hz")
-    states = modal_states(record, tuple(band) if band else None)
+    start = equation.extra.get("start") if start is None else start
+    states = modal_states(record, tuple(band) if band else None, start)
     modes = tuple(equation.extra.get("modes") or responding_modes(states, record.mode))
     names = list(equation.terms) + [n for n in equation.library if n not in equation.terms]
     present = frozenset(effect_of(parse_term(n), record.mode) for n in names)
-    return _Context(record, states, modes, tuple(parse_term(n) for n in equation.terms), present,
-                    int(equation.extra.get("seed", 0) if seed is None else seed))
+    seed = int(equation.extra.get("seed", 0) if seed is None else seed)
+    terms = tuple(parse_term(n) for n in equation.terms)
+    return _Context(record, states, modes, terms, present, seed,
+                    regression_problem(record, states, terms, seed))
 
 
 def _fit(ctx: _Context, extra: Sequence[Term] = ()) -> tuple[RegressionProblem, Selection]:
-    """The model's terms plus ``extra``, refitted on the training half."""
-    problem = regression_problem(ctx.record, ctx.states, list(ctx.terms) + list(extra), ctx.seed)
+    """The model's terms plus ``extra`` (columns built by the pipeline), refitted on the training half."""
+    problem = ctx.base
+    if extra:
+        added = regression_problem(ctx.record, ctx.states, extra, ctx.seed)
+        problem = RegressionProblem(np.hstack([problem.theta, added.theta]), problem.y, problem.forced,
+                                    problem.names + added.names, problem.forced_names, problem.train,
+                                    problem.valid)
     return problem, Selection.refit(problem, "diagnosis", range(problem.n_candidates), 0.0)
 
 
@@ -387,7 +397,7 @@ def _estimate_parameter(ctx: _Context, name: str) -> tuple[float, float]:
     best = int(np.argmin(scores))
     lo, hi = np.log(grid[max(best - 1, 0)]), np.log(grid[min(best + 1, grid.size - 1)])
     refined = minimize_scalar(lambda x: _score(ctx, _new_terms(ctx, name, float(np.exp(x)))),
-                              bounds=(lo, hi), method="bounded", options={"xatol": 0.01})
+                              bounds=(lo, hi), method="bounded", options={"xatol": 0.03})
     if refined.fun < scores[best]:
         return float(np.exp(refined.x)), float(refined.fun)
     return float(grid[best]), float(scores[best])
@@ -465,7 +475,8 @@ def find_suspects(ctx: _Context, nmse_before: float) -> tuple[tuple[Suspect, ...
 
 
 def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = None,
-             plots: str | Path | None = None, prefix: str = "") -> DiagnosisReport:
+             plots: str | Path | None = None, prefix: str = "",
+             start: float | None = None) -> DiagnosisReport:
     """Compare a modal equation with the measurement and name the effect it is missing.
 
     Parameters
@@ -482,12 +493,15 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
         Folder to write the figures into (created if needed).
     prefix : str
         Prefix of the figure file names.
+    start : float, optional
+        First fitted time (s), as given to :func:`~nlrdm.identify.identify`; default the model's
+        ``extra["start"]`` if recorded, else the pipeline's default (half the peak response).
 
     Returns
     -------
     DiagnosisReport
     """
-    ctx = _context(record, equation, seed)
+    ctx = _context(record, equation, seed, start)
     problem, selection = _fit(ctx)
     simulated, scores = simulation_scores(record, ctx.states, problem, selection)
     suspects, hidden = find_suspects(ctx, selection.nmse_valid)
@@ -546,7 +560,7 @@ class Rung:
 
 def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs: int = 3,
            plots: str | Path | None = None, prefix: str = "",
-           modes: Sequence[int] | None = None) -> list[Rung]:
+           modes: Sequence[int] | None = None, start: float | None = None) -> list[Rung]:
     """Identify, diagnose, add the confident top suspect, identify again (issue 6, step 3).
 
     Parameters
@@ -564,6 +578,8 @@ def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs
         Prefix of the figure names.
     modes : sequence of int, optional
         Retained nonlinear modes; default those responding in the record.
+    start : float, optional
+        First fitted time (s), normally the burst's t1; default the pipeline's.
 
     Returns
     -------
@@ -576,9 +592,10 @@ def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs
     params: dict[str, float] = {}
     rungs: list[Rung] = []
     while True:
-        found = identify(record, library=library, add=added, modes=modes, seed=seed, params=params)
+        found = identify(record, library=library, add=added, modes=modes, seed=seed, start=start,
+                         params=params)
         modes = tuple(found.equation.extra["modes"])
-        report = diagnose(record, found.equation, seed, plots, f"{prefix}rung{len(rungs) + 1}_")
+        report = diagnose(record, found.equation, seed, plots, f"{prefix}rung{len(rungs) + 1}_", start)
         rungs.append(Rung(tuple(added), found.equation, report))
         accepted = report.accepted
         if accepted is None or len(rungs) >= max_rungs:
