@@ -16,6 +16,7 @@ from time import perf_counter
 import numpy as np
 import statsmodels.api as sm
 
+from nlrdm.errors import IdentificationError
 from nlrdm.regression import RegressionProblem, Selection
 
 from ._path import check_rule, select_on_path
@@ -126,7 +127,12 @@ def _scaled_training(problem: RegressionProblem) -> tuple[np.ndarray, np.ndarray
     (~1e-1 m/s) in the same numerical range for the pseudo-inverse.
     """
     design = problem.design(range(problem.n_candidates), problem.train)
-    return design / np.linalg.norm(design, axis=0), problem.y[problem.train]
+    norms = np.linalg.norm(design, axis=0)
+    if np.any(norms == 0.0):
+        names = problem.forced_names + problem.names
+        raise IdentificationError(
+            f"regressors are identically zero: {[names[j] for j in np.flatnonzero(norms == 0.0)]}")
+    return design / norms, problem.y[problem.train]
 
 
 def _ols(design: np.ndarray, y: np.ndarray, n_forced: int, mask: np.ndarray):

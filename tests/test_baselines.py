@@ -27,7 +27,7 @@ from baselines.backward import select_backward
 from baselines.forward import select_forward
 from baselines.orthogonal import select_orthogonal
 from baselines.sindy import _our_name
-from nlrdm.errors import OptionError
+from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.library import build_library, evaluate
 from nlrdm.regression import RegressionProblem, split_half
 from nlrdm.search import choose_size
@@ -135,6 +135,16 @@ def test_unknown_method_and_rule_raise_option_error(problem):
         select_forward(problem, rule="aic")
     with pytest.raises(OptionError, match="rho"):
         select_orthogonal(problem, rule="err", rho=1.5)
+
+
+@pytest.mark.parametrize("method", sorted(set(METHODS) - {"exhaustive"}))
+def test_a_zero_candidate_column_raises_identification_error_naming_it(method, problem):
+    theta = problem.theta.copy()
+    theta[:, 4] = 0.0
+    broken = RegressionProblem(theta, problem.y, problem.forced, problem.names,
+                               problem.forced_names, problem.train, problem.valid)
+    with pytest.raises(IdentificationError, match=r"p1\*p2\*p3"):
+        select(method, broken)
 
 
 def test_partial_out_gives_the_full_regressions_candidate_coefficients():
