@@ -289,6 +289,9 @@ def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.nda
         raise OptionError(f"mode {mode} is not among the {p.shape[1]} modes of p")
     if not set(problem.forced_names) <= {"c", "k"}:
         raise OptionError(f"pysindy's model reads back c and k only, not {problem.forced_names}")
+    lengths = {len(t), len(p), len(v), len(force), len(problem.y)}
+    if len(lengths) != 1:
+        raise OptionError(f"t, p, v, force and the problem differ in length: {sorted(lengths)}")
     names = [f"p{j + 1}" for j in range(p.shape[1])] + [f"v{mode}"]
     x = np.column_stack([p, v[:, mode - 1]])
     method = (ps.FiniteDifference() if differentiation == "finite"

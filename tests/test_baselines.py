@@ -351,3 +351,5 @@ def test_pysindy_model_rejects_bad_options(duffing):
         fit_pysindy_model(t, p, v, force, mass, 1, problem, differentiation="spectral")
     with pytest.raises(OptionError, match="mode 3"):
         fit_pysindy_model(t, p, v, force, mass, 3, problem)
+    with pytest.raises(OptionError, match="length"):
+        fit_pysindy_model(t[:-1], p[:-1], v[:-1], force[:-1], mass, 1, problem)
