@@ -17,14 +17,16 @@ replica's own MMIF patterns), amplitude A0 on shaker 1, peak modal displacements
 =====  ======================  ==================================  ============================
 mode   burst                   largest bounded A0 (peaks)          diverges (terms driving it)
 =====  ======================  ==================================  ============================
-1      chirp 0.98-1.09 f1      75 N (p1 5.4, p3 0.76)              85-150 N (p1*p2*p3, p1^2*p3)
-2      chirp 0.98-1.12 f2      15.5 N (p2 2.6, p1 0.93)            16-40 N (p2*p3^2, p1*p2*p3)
-3      sine at f3              3.0 N (p3 2.0, p1 0.01)             3.1 N up (p2*p3^2, p2^3)
+1      chirp 0.98-1.09 f1      80 N (p1 5.5, p3 0.81)              85-150 N (p1*p3^2, p1^2*p3)
+2      chirp 0.98-1.12 f2      15.5 N (p2 2.6, p1 0.95)            16-40 N (p2*p3^2, p1*p2*p3)
+3      sine at f3              3.0 N (p3 2.0, p1 0.01)             3.1-40 N (p2*p3^2, p1*p2*p3)
 =====  ======================  ==================================  ============================
 
 Divergence raises ``IntegrationError`` (``|p|`` or ``|v|`` above 10). Mode 3 is the fragile one:
 the coupled model cannot follow a mode-3 burst beyond about 2 mm although the paper's data
-reached +-4 mm. Eq. 16 (direct terms only) is bounded at every level. To generate data for one
+reached +-4 mm; just below the threshold (3.05 N) mode 2 is already pumped to 1 mm through
+``p2*p3^2`` and ``p1*p2*p3``. The island of bounded responses found for mode 1 at 300 N is not
+part of the envelope. Eq. 16 (direct terms only) is bounded at every level. To generate data for one
 mode's equation exactly outside that envelope,
 use :meth:`ReplicaRig.single_equation`: mode ``r`` keeps its Eq. 15 equation, the others are linear.
 """
