@@ -32,28 +32,39 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 
 
 def response_figure(c: Comparison, path: Path, mode: int) -> Path:
-    """Measured and simulated modal displacement (top), the residual with its worst windows (bottom)."""
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    top.plot(c.t, 1e3 * c.p, color="k", lw=0.8, label="measured")
-    if c.simulated is not None:
-        top.plot(c.t, 1e3 * c.simulated, color="tab:red", lw=0.8, ls="--", label="simulated")
-    top.set_ylabel(f"p{mode} (mm)")
-    top.legend(loc="upper right")
+    """Measured and simulated modal displacement, a zoom on the worst window, the residual over time."""
+    fig, (top, zoom, bottom) = plt.subplots(3, 1, figsize=(9, 8.5))
+    _overlay(top, c, np.ones(c.t.size, dtype=bool), mode)
     top.set_title(f"mode {mode}: measured and simulated response")
+    worst = c.windows[0]
+    _overlay(zoom, c, (c.t >= worst.start_s) & (c.t <= worst.end_s), mode)
+    zoom.set_title(f"worst window {worst.start_s:.2f}-{worst.end_s:.2f} s ({worst.phase})")
     bottom.plot(c.t, c.residual, color="0.3", lw=0.6)
     for phase, colour in _PHASE_COLOURS.items():
         inside = c.phase == phase
         if inside.any():
             bottom.axvspan(c.t[inside][0], c.t[inside][-1], color=colour, alpha=0.08, label=phase)
     for rank, w in enumerate(c.windows, start=1):
-        bottom.axvspan(w.start_s, w.end_s, color="tab:red", alpha=0.25)
-        bottom.annotate(f"{rank}", (0.5 * (w.start_s + w.end_s), bottom.get_ylim()[1]),
-                        ha="center", va="top", color="tab:red")
+        bottom.axvspan(w.start_s, w.end_s, color="tab:red", alpha=0.25,
+                       label="worst windows" if rank == 1 else None)
     bottom.set_xlabel("time (s)")
     bottom.set_ylabel("residual force (N)")
-    bottom.set_title("measured minus fitted restoring force; worst windows in red")
+    bottom.set_title("measured minus fitted restoring force")
     bottom.legend(loc="upper right", fontsize=8)
     return _save(fig, path)
+
+
+def _overlay(ax: plt.Axes, c: Comparison, rows: np.ndarray, mode: int) -> None:
+    """Measured (on top) and simulated displacement on ``rows``; a runaway simulation is clipped."""
+    peak = 1e3 * float(np.max(np.abs(c.p[rows])))
+    if c.simulated is not None:
+        ax.plot(c.t[rows], 1e3 * c.simulated[rows], color="tab:red", lw=0.8, label="simulated")
+        if 1e3 * np.max(np.abs(c.simulated[rows])) > 1.5 * peak:
+            ax.set_ylim(-1.5 * peak, 1.5 * peak)
+            ax.text(0.01, 0.04, "simulation leaves the axes", transform=ax.transAxes, color="tab:red")
+    ax.plot(c.t[rows], 1e3 * c.p[rows], color="k", lw=0.8, ls="--", label="measured")
+    ax.set_ylabel(f"p{mode} (mm)")
+    ax.legend(loc="upper right", fontsize=8)
 
 
 def residual_map_figure(c: Comparison, path: Path, mode: int) -> Path:
