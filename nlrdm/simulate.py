@@ -185,6 +185,7 @@ def integrate_physical(M: ArrayLike, C: ArrayLike, K: ArrayLike, force: ArrayLik
                                         np.ascontiguousarray(z), s, force, h, substeps,
                                         x0, v0, a0, bound, *out)
     if status != _OK:
+        amplitude = _finite_or_inf(amplitude)
         what = "diverged" if status == _DIVERGED else "Newton iterations did not converge"
         raise IntegrationError(f"physical integration {what} at t = {index * dt:.6g} s "
                                f"(max |x| = {amplitude:.3g} m)", time=index * dt,
@@ -281,97 +282,103 @@ def _active_code(code: TermCode, keep: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 @njit(cache=True)
-def _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f, p, v, theta,
-                   out):  # pragma: no cover - compiled
-    term_values(kind, state, power, param, start, p, v, theta)
-    for r in range(p.size):
-        out[r] = (f[r] - c[r] * v[r] - k[r] * p[r] - coeffs[r] @ theta) / mass[r]
-
-
-@njit(cache=True)
 def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, substeps, p0,
                v0, bound, p_out, v_out, a_out):  # pragma: no cover - compiled
-    """RK4 on all modal equations; return (status, last good output index, time, max |p|, |v|)."""
+    """RK4 on all modal equations; return (status, last good output index, time, max |p|, |v|).
+
+    One flat loop with no calls but ``term_values`` (see :func:`_equation_rk4`).
+    """
     n_out, n_modes = force.shape
     h = dt / substeps
     theta = np.empty(len(start) - 1)
     p, v = p0.copy(), v0.copy()
-    k1, k2, k3, k4 = np.empty(n_modes), np.empty(n_modes), np.empty(n_modes), np.empty(n_modes)
-    _accelerations(mass, c, k, kind, state, power, param, start, coeffs, force[0], p, v, theta, k1)
-    p_out[0] = p
-    v_out[0] = v
-    a_out[0] = k1
-    for n in range(n_out - 1):
-        df = (force[n + 1] - force[n]) / substeps
-        for j in range(substeps):
-            f0 = force[n] + j * df
-            _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f0, p, v,
-                           theta, k1)
-            _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f0 + 0.5 * df,
-                           p + 0.5 * h * v, v + 0.5 * h * k1, theta, k2)
-            _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f0 + 0.5 * df,
-                           p + 0.5 * h * v + 0.25 * h * h * k1, v + 0.5 * h * k2, theta, k3)
-            _accelerations(mass, c, k, kind, state, power, param, start, coeffs, f0 + df,
-                           p + h * v + 0.5 * h * h * k2, v + h * k3, theta, k4)
-            p = p + h * v + h * h / 6.0 * (k1 + k2 + k3)
-            v = v + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            amplitude = max(np.max(np.abs(p)), np.max(np.abs(v)))
-            if not amplitude <= bound:
-                return _DIVERGED, n, (n + (j + 1.0) / substeps) * dt, amplitude
-        _accelerations(mass, c, k, kind, state, power, param, start, coeffs, force[n + 1], p, v,
-                       theta, k1)
-        p_out[n + 1] = p
-        v_out[n + 1] = v
-        a_out[n + 1] = k1
+    ps, vs = np.empty(n_modes), np.empty(n_modes)
+    ka = np.zeros((4, n_modes))
+    for n in range(n_out):
+        last_sample = n == n_out - 1
+        m1 = min(n + 1, n_out - 1)
+        for j in range(1 if last_sample else substeps):
+            for s in range(1 if last_sample else 4):
+                w = (j + (0.0, 0.5, 0.5, 1.0)[s]) / substeps
+                for i in range(n_modes):
+                    if s == 0:
+                        ps[i], vs[i] = p[i], v[i]
+                    elif s == 1:
+                        ps[i], vs[i] = p[i] + 0.5 * h * v[i], v[i] + 0.5 * h * ka[0, i]
+                    elif s == 2:
+                        ps[i] = p[i] + 0.5 * h * v[i] + 0.25 * h * h * ka[0, i]
+                        vs[i] = v[i] + 0.5 * h * ka[1, i]
+                    else:
+                        ps[i] = p[i] + h * v[i] + 0.5 * h * h * ka[1, i]
+                        vs[i] = v[i] + h * ka[2, i]
+                term_values(kind, state, power, param, start, ps, vs, theta)
+                for i in range(n_modes):
+                    restoring = 0.0
+                    for t in range(theta.size):
+                        restoring += coeffs[i, t] * theta[t]
+                    f = (1.0 - w) * force[n, i] + w * force[m1, i]
+                    ka[s, i] = (f - c[i] * vs[i] - k[i] * ps[i] - restoring) / mass[i]
+            if j == 0:
+                p_out[n], v_out[n], a_out[n] = p, v, ka[0]
+            if last_sample:
+                break
+            bounded = True
+            for i in range(n_modes):
+                p[i] += h * v[i] + h * h / 6.0 * (ka[0, i] + ka[1, i] + ka[2, i])
+                v[i] += h / 6.0 * (ka[0, i] + 2.0 * ka[1, i] + 2.0 * ka[2, i] + ka[3, i])
+                bounded &= abs(p[i]) <= bound and abs(v[i]) <= bound  # False for NaN too
+            if not bounded:
+                return (_DIVERGED, n, (n + (j + 1.0) / substeps) * dt,
+                        max(np.max(np.abs(p)), np.max(np.abs(v))))
     return _OK, n_out - 1, 0.0, 0.0
-
-
-@njit(cache=True)
-def _equation_acceleration(mass, c, k, kind, state, power, param, start, coeffs, r, n, w, force,
-                           p_in, v_in, p, v, pf, vf, theta):  # pragma: no cover - compiled
-    """Acceleration of mode r at ``t_n + w dt``, the other modes interpolated from the inputs."""
-    for i in range(pf.size):
-        pf[i] = (1.0 - w) * p_in[n, i] + w * p_in[n + 1, i]
-        vf[i] = (1.0 - w) * v_in[n, i] + w * v_in[n + 1, i]
-    pf[r] = p
-    vf[r] = v
-    term_values(kind, state, power, param, start, pf, vf, theta)
-    f = (1.0 - w) * force[n] + w * force[n + 1]
-    return (f - c * v - k * p - coeffs @ theta) / mass
 
 
 @njit(cache=True)
 def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force, p_in, v_in, dt,
                   substeps, bound, p_out, v_out, a_out):  # pragma: no cover - compiled
-    """RK4 on one modal equation; return (status, last good output index, time, max |p|, |v|)."""
-    n_out = force.size
+    """RK4 on one modal equation; return (status, last good output index, time, max |p|, |v|).
+
+    The other modes are interpolated linearly between samples. One flat loop, no calls but
+    ``term_values``: calls passing arrays cost more than a whole stage here.
+    """
+    n_out, n_modes = p_in.shape
     h = dt / substeps
     theta = np.empty(len(start) - 1)
-    pf, vf = np.empty(p_in.shape[1]), np.empty(p_in.shape[1])
-    args = (mass, c, k, kind, state, power, param, start, coeffs, r)
+    pf, vf = np.empty(n_modes), np.empty(n_modes)
+    ka = np.zeros(4)
     p, v = p_in[0, r], v_in[0, r]
-    for n in range(n_out - 1):
-        a = _equation_acceleration(*args, n, 0.0, force, p_in, v_in, p, v, pf, vf, theta)
-        p_out[n], v_out[n], a_out[n] = p, v, a
-        for j in range(substeps):
-            w0, wm, w1 = j / substeps, (j + 0.5) / substeps, (j + 1.0) / substeps
-            k1 = _equation_acceleration(*args, n, w0, force, p_in, v_in, p, v, pf, vf, theta)
-            k2 = _equation_acceleration(*args, n, wm, force, p_in, v_in, p + 0.5 * h * v,
-                                        v + 0.5 * h * k1, pf, vf, theta)
-            k3 = _equation_acceleration(*args, n, wm, force, p_in, v_in,
-                                        p + 0.5 * h * v + 0.25 * h * h * k1, v + 0.5 * h * k2,
-                                        pf, vf, theta)
-            k4 = _equation_acceleration(*args, n, w1, force, p_in, v_in,
-                                        p + h * v + 0.5 * h * h * k2, v + h * k3, pf, vf, theta)
-            p = p + h * v + h * h / 6.0 * (k1 + k2 + k3)
-            v = v + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            amplitude = max(abs(p), abs(v))
-            if not amplitude <= bound:
-                return _DIVERGED, n, (n + w1) * dt, amplitude
-    last = n_out - 1
-    a = _equation_acceleration(*args, last - 1, 1.0, force, p_in, v_in, p, v, pf, vf, theta)
-    p_out[last], v_out[last], a_out[last] = p, v, a
-    return _OK, last, 0.0, 0.0
+    for n in range(n_out):
+        last_sample = n == n_out - 1
+        for j in range(1 if last_sample else substeps):
+            for s in range(1 if last_sample else 4):
+                if s == 0:
+                    w, ps, vs = j / substeps, p, v
+                elif s == 1:
+                    w, ps, vs = (j + 0.5) / substeps, p + 0.5 * h * v, v + 0.5 * h * ka[0]
+                elif s == 2:
+                    ps, vs = p + 0.5 * h * v + 0.25 * h * h * ka[0], v + 0.5 * h * ka[1]
+                else:
+                    w, ps, vs = (j + 1.0) / substeps, p + h * v + 0.5 * h * h * ka[1], v + h * ka[2]
+                m1 = min(n + 1, n_out - 1)
+                for i in range(n_modes):
+                    pf[i] = (1.0 - w) * p_in[n, i] + w * p_in[m1, i]
+                    vf[i] = (1.0 - w) * v_in[n, i] + w * v_in[m1, i]
+                pf[r], vf[r] = ps, vs
+                term_values(kind, state, power, param, start, pf, vf, theta)
+                restoring = 0.0
+                for i in range(theta.size):
+                    restoring += coeffs[i] * theta[i]
+                f = (1.0 - w) * force[n] + w * force[m1]
+                ka[s] = (f - c * vs - k * ps - restoring) / mass
+            if j == 0:
+                p_out[n], v_out[n], a_out[n] = p, v, ka[0]
+            if last_sample:
+                break
+            p = p + h * v + h * h / 6.0 * (ka[0] + ka[1] + ka[2])
+            v = v + h / 6.0 * (ka[0] + 2.0 * ka[1] + 2.0 * ka[2] + ka[3])
+            if not (abs(p) <= bound and abs(v) <= bound):  # False for NaN too
+                return _DIVERGED, n, (n + (j + 1.0) / substeps) * dt, max(abs(p), abs(v))
+    return _OK, n_out - 1, 0.0, 0.0
 
 
 @njit(cache=True, parallel=True)
@@ -609,9 +616,15 @@ def _terms_at(code: TermCode, p: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _divergence(what: str, time: float, amplitude: float, contributions: np.ndarray,
                 names: Sequence[str] | None) -> IntegrationError:
     """The error for a divergence, naming the (up to three) largest ``|A_j term_j|``."""
+    amplitude = _finite_or_inf(amplitude)
     labels = list(names) if names is not None else [f"term {j}" for j in range(contributions.size)]
     order = [j for j in np.argsort(-contributions)[:3] if contributions[j] > 0.0]
     terms = tuple(labels[j] for j in order)
     return IntegrationError(f"simulation of the {what} diverged at t = {time:.6g} s (amplitude "
                             f"{amplitude:.3g}); largest terms: {', '.join(terms) or 'none'}",
                             time=time, amplitude=amplitude, terms=terms)
+
+
+def _finite_or_inf(amplitude: float) -> float:
+    """A diverged amplitude as a number: NaN (overflowed arithmetic) reads as infinite."""
+    return float(amplitude) if not np.isnan(amplitude) else float("inf")
