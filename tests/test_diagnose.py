@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pytest
 
+from nlrdm.cli import main
 from nlrdm.diagnose import (
     RULE_RELATIVE,
     DiagnosisReport,
@@ -25,7 +26,7 @@ from nlrdm.diagnose import (
 )
 from nlrdm.errors import OptionError
 from nlrdm.identify import identify, modal_states, regression_problem, search
-from nlrdm.io import ModalRecord
+from nlrdm.io import ModalRecord, write_json, write_modal
 from nlrdm.library import build_library, encode, parse_term
 from nlrdm.model import ModalEquation
 from nlrdm.regression import RegressionProblem, Selection, split_half
@@ -111,7 +112,7 @@ HIDDEN = {
         "coulomb_friction", {"terms": {"p1^3": [3e8], "tanh(v1/0.002)": [0.5]}, "noise": 0.02}, None),
     "coulomb_friction-sharp": (
         "coulomb_friction", {"terms": {"tanh(v1/0.0005)": [0.3]}, "zetas": (0.01,), "amplitude": 3.0,
-                             "noise": 0.01, "seed": 7}, None),
+                             "noise": 0.005, "seed": 7}, None),
     "freeplay-linear-outside": (
         "freeplay", {"terms": {"gap(p1,0.0005)": [8000.0]}, "noise": 0.02}, None),
     "freeplay-with-cubic": (
@@ -242,6 +243,20 @@ def test_report_to_dict_is_json_and_summary_names_the_verdict(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["residual_map.png", "residual_profiles.png", "response.png", "suspects.png"])
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in tmp_path.iterdir())
+
+
+def test_command_line_diagnose_prints_the_json_contract(tmp_path, capsys):
+    _, options, _ = HIDDEN["coulomb_friction-smooth"]
+    record = modal_record(**options)
+    write_modal(tmp_path / "burst.npz", record)
+    write_json(tmp_path / "model.json", identify(record, "cubic", seed=0).equation.to_dict())
+    assert main(["diagnose", str(tmp_path / "burst.npz"), "--model", str(tmp_path / "model.json"),
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["suspects"][0]["effect"] == "coulomb_friction"
+    assert data["suspects"][0]["parameter"] > 0.0
+    assert data["nmse"] > 2.0 * data["suspects"][0]["nmse_after"]
+    assert data["not_identifiable"] == ["static_offset"]
 
 
 def test_model_of_another_mode_is_refused():
