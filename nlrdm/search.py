@@ -58,6 +58,9 @@ PIVOT_TOL = 1e-9
 PREFIX_BITS = 6
 """The first columns' in/out pattern splits the walk into ``2**PREFIX_BITS`` equal parallel tasks."""
 
+PARALLEL_MIN_CANDIDATES = 17
+"""Smaller libraries (under ~2 ms of walk) run on one thread: a parallel launch costs more."""
+
 MAX_SCORED_CANDIDATES = 26
 """Largest library for which all 2^n scores may be kept (2^26 float64 = 512 MiB)."""
 
@@ -126,7 +129,7 @@ class GramProblem:
     Parameters
     ----------
     train : ndarray, shape (n + 1, n + 1)
-        Training Gram matrix of ``[theta, y]`` (unit-norm columns) with the forced columns
+        Symmetric training Gram matrix of ``[theta, y]`` (unit-norm columns) with the forced columns
         projected out; index ``n`` is ``y``.
     valid : ndarray, shape (n + 1, n + 1)
         Validation Gram matrix of the training-regression residuals of ``[theta, y]``.
@@ -164,9 +167,14 @@ def gram_problem(problem: RegressionProblem, pivot_tol: float = PIVOT_TOL) -> Gr
     if spread == 0.0:
         raise IdentificationError("NMSE is undefined: the validation target is constant")
     n_forced = len(problem.forced_names)
-    return GramProblem(np.ascontiguousarray(gram_t[n_forced:, n_forced:]),
-                       np.ascontiguousarray(gram_v[n_forced:, n_forced:]),
+    return GramProblem(_symmetric(gram_t[n_forced:, n_forced:]),
+                       _symmetric(gram_v[n_forced:, n_forced:]),
                        100.0 * norms[-1] ** 2 / spread)
+
+
+def _symmetric(upper: np.ndarray) -> np.ndarray:
+    """The full symmetric matrix from its upper triangle (the sweep writes only that)."""
+    return np.triu(upper) + np.triu(upper, 1).T
 
 
 @njit(cache=True, inline="always")
@@ -285,12 +293,9 @@ def _walk_task(task, a0, v0, n, prefix, max_size, tol, counts, best_sse, best_ma
     return scored, skipped
 
 
-@njit(cache=True, parallel=True)
-def _walk(a0, v0, max_size, tol, keep_scores, top_k):  # pragma: no cover - compiled
-    """All subsets, split into ``2**prefix`` tasks over the first columns' in/out pattern."""
-    n = a0.shape[0] - 1
-    prefix = min(n, PREFIX_BITS)
-    n_tasks = 1 << prefix
+@njit(cache=True)
+def _counts(n):  # pragma: no cover - compiled
+    """``counts[free, room]``: subsets of ``free`` columns with at most ``room`` of them."""
     counts = np.zeros((n + 1, n + 1), np.int64)
     for free in range(n + 1):
         binom = 1
@@ -299,19 +304,54 @@ def _walk(a0, v0, max_size, tol, keep_scores, top_k):  # pragma: no cover - comp
             total += binom
             counts[free, room] = total
             binom = binom * (free - room) // (room + 1)
+    return counts
+
+
+@njit(cache=True)
+def _buffers(n, n_tasks, keep_scores, top_k):  # pragma: no cover - compiled
+    """Per-task best-per-size and top-K records, and the optional 2^n score array."""
     best_sse = np.full((n_tasks, n + 1), np.inf)
     best_mask = np.full((n_tasks, n + 1), -1, np.int64)
     scores = np.full((1 << n) if keep_scores else 0, np.inf)
     top_sse = np.full((n_tasks, top_k), np.inf)
     top_mask = np.full((n_tasks, top_k), -1, np.int64)
+    return best_sse, best_mask, scores, top_sse, top_mask
+
+
+@njit(cache=True, parallel=True)
+def _walk_parallel(a0, v0, max_size, tol, keep_scores, top_k):  # pragma: no cover - compiled
+    """All subsets, split into ``2**prefix`` tasks over the first columns' in/out pattern."""
+    n = a0.shape[0] - 1
+    prefix = min(n, PREFIX_BITS)
+    n_tasks = 1 << prefix
+    counts = _counts(n)
+    best_sse, best_mask, scores, top_sse, top_mask = _buffers(n, n_tasks, keep_scores, top_k)
     scored = np.zeros(n_tasks, np.int64)
     skipped = np.zeros(n_tasks, np.int64)
     for task in prange(n_tasks):
-        s, k = _walk_task(task, a0, v0, n, prefix, max_size, tol, counts, best_sse[task],
-                          best_mask[task], scores, top_sse[task], top_mask[task])
-        scored[task] = s
-        skipped[task] = k
+        scored[task], skipped[task] = _walk_task(
+            task, a0, v0, n, prefix, max_size, tol, counts, best_sse[task], best_mask[task],
+            scores, top_sse[task], top_mask[task])
     return best_sse, best_mask, scores, top_sse, top_mask, scored.sum(), skipped.sum()
+
+
+@njit(cache=True)
+def _walk_serial(a0, v0, max_size, tol, keep_scores, top_k):  # pragma: no cover - compiled
+    """The same walk on one thread: a parallel launch costs more than small libraries."""
+    n = a0.shape[0] - 1
+    counts = _counts(n)
+    best_sse, best_mask, scores, top_sse, top_mask = _buffers(n, 1, keep_scores, top_k)
+    scored, skipped = _walk_task(0, a0, v0, n, 0, max_size, tol, counts, best_sse[0],
+                                 best_mask[0], scores, top_sse[0], top_mask[0])
+    return best_sse, best_mask, scores, top_sse, top_mask, scored, skipped
+
+
+def _walk(a0: np.ndarray, v0: np.ndarray, max_size: int, tol: float, keep_scores: bool,
+          top_k: int) -> tuple:
+    """The compiled walk, on all threads when the library is large enough to pay for it."""
+    n = a0.shape[0] - 1
+    walk = _walk_parallel if n >= PARALLEL_MIN_CANDIDATES else _walk_serial
+    return walk(a0, v0, max_size, tol, keep_scores, top_k)
 
 
 def choose_size(nmse_per_size: np.ndarray, rule: str = "tolerance",

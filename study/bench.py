@@ -9,7 +9,11 @@ The exhaustive search is timed against
 * a plain loop of ``numpy.linalg.lstsq`` per subset (train half) and NMSE on the validation half,
   timed on a random sample of subsets and **extrapolated** to all ``2**n`` (it would take hours);
 * mlxtend's ``ExhaustiveFeatureSelector`` with scikit-learn's ``LinearRegression`` on the same
-  predefined half split, ``c`` and ``k`` fixed in (n = 10 only, run in full).
+  predefined half split, ``c`` and ``k`` fixed in, columns scaled to unit norm (n = 10 only, run
+  in full).
+
+Both run with one BLAS thread (threadpoolctl): on 2 shared cores a multi-threaded BLAS made the
+loop 4x slower, and the fast search does not use BLAS after the Gram build.
 
 Data: known sparse modal equations (:func:`sparse_problem`) on smooth decaying three-mode
 responses, so the answers can also be checked against the truth.
@@ -26,6 +30,7 @@ from dataclasses import dataclass
 from itertools import combinations_with_replacement
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from nlrdm.regression import RegressionProblem, split_half
 from nlrdm.search import DEFAULT_TOLERANCE, choose_model, exhaustive_search
@@ -33,8 +38,8 @@ from nlrdm.search import DEFAULT_TOLERANCE, choose_model, exhaustive_search
 FS_HZ = 1000.0
 """Sampling rate of the synthetic records (Hz)."""
 
-FREQS_HZ = np.array([4.7, 7.3, 11.9])
-"""Natural frequencies of the three synthetic modes (Hz); unit modal masses."""
+FREQS_HZ = np.array([4.7, 7.3, 11.9, 17.2, 23.5])
+"""Natural frequencies of the synthetic modes (Hz); unit modal masses."""
 
 ZETA = 0.01
 """Damping ratio of the synthetic modes."""
@@ -73,24 +78,24 @@ SYSTEMS = {
 """Known sparse models of the rule check: Eq. 14's library (10 terms) or degrees 2 and 3 (16)."""
 
 
-def modal_decay(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Smooth decaying responses of three modes, each mostly at its own frequency.
+def modal_decay(n_samples: int, seed: int, n_modes: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Smooth decaying responses of ``n_modes`` (<= 5) modes, each mostly at its own frequency.
 
     Returns
     -------
-    p, v : ndarray, shape (n_samples, 3)
+    p, v : ndarray, shape (n_samples, n_modes)
         Modal displacements (m) and velocities (m/s), analytic.
     """
     rng = np.random.default_rng(seed)
     t = np.arange(n_samples) / FS_HZ
-    omega = 2.0 * np.pi * FREQS_HZ
-    weights = np.eye(3) + 0.3 * rng.random((3, 3))
-    phases = rng.uniform(0.0, 2.0 * np.pi, (3, 3))
+    omega = 2.0 * np.pi * FREQS_HZ[:n_modes]
+    weights = np.eye(n_modes) + 0.3 * rng.random((n_modes, n_modes))
+    phases = rng.uniform(0.0, 2.0 * np.pi, (n_modes, n_modes))
     decay = np.exp(-ZETA * omega * t[:, None])
-    p = np.zeros((n_samples, 3))
-    v = np.zeros((n_samples, 3))
-    for r in range(3):
-        for j in range(3):
+    p = np.zeros((n_samples, n_modes))
+    v = np.zeros((n_samples, n_modes))
+    for r in range(n_modes):
+        for j in range(n_modes):
             phase = omega[j] * t + phases[r, j]
             p[:, r] += weights[r, j] * decay[:, j] * np.sin(phase)
             v[:, r] += weights[r, j] * decay[:, j] * omega[j] * (
@@ -168,10 +173,38 @@ def bench_problem(n_terms: int, n_samples: int, seed: int = 0) -> RegressionProb
                              base.forced_names, base.train, base.valid)
 
 
+def five_mode_problem(n_samples: int, seed: int = 0, damping: bool = False,
+                      noise_percent: float = 1.0) -> RegressionProblem:
+    """Mode 1 of five: all 35 cubic monomials of ``p1 .. p5`` (+ 15 with ``damping``: v1 times
+    the quadratic monomials), true terms ``p1^3, p1^2*p2, p1*p3^2`` and white noise."""
+    rng = np.random.default_rng(seed)
+    p, v = modal_decay(n_samples, seed, n_modes=5)
+    theta, names = monomials(p, tuple(f"p{j}" for j in range(1, 6)), (3,))
+    if damping:
+        quadratic, quadratic_names = monomials(p, tuple(f"p{j}" for j in range(1, 6)), (2,))
+        theta = np.hstack([theta, quadratic * v[:, :1]])
+        names = names + tuple(f"{name}*v1" for name in quadratic_names)
+    omega = 2.0 * np.pi * FREQS_HZ[0]
+    y = 2.0 * ZETA * omega * v[:, 0] + omega**2 * p[:, 0]
+    scale = _rms(omega**2 * p[:, 0])
+    for i, (name, fraction) in enumerate({"p1^3": 0.1, "p1^2*p2": 0.05, "p1*p3^2": 0.03}.items()):
+        column = theta[:, names.index(name)]
+        y += (-1.0) ** i * fraction * scale / _rms(column) * column
+    y += noise_percent / 100.0 * _rms(y) * rng.standard_normal(n_samples)
+    train, valid = split_half(n_samples, seed)
+    return RegressionProblem(theta, y, np.column_stack([v[:, 0], p[:, 0]]), names, ("c", "k"),
+                             train, valid)
+
+
 def plain_nmse(problem: RegressionProblem, columns: tuple[int, ...]) -> float:
-    """The plain way: ``numpy.linalg.lstsq`` on the training half, NMSE (%) on the validation half."""
+    """The plain way: ``numpy.linalg.lstsq`` on the training half, NMSE (%) on the validation half.
+
+    Columns are scaled to unit norm first (the reference must be accurate: unscaled, with
+    ``p^3 ~ 1e-8`` beside ``v ~ 1e-2``, lstsq's own scores drift by 2e-9 relative at N = 1000).
+    """
     design = problem.design(columns, problem.train)
-    coefficients = np.linalg.lstsq(design, problem.y[problem.train], rcond=None)[0]
+    norms = np.linalg.norm(design, axis=0)
+    coefficients = np.linalg.lstsq(design / norms, problem.y[problem.train], rcond=None)[0] / norms
     y_valid = problem.y[problem.valid]
     residual = y_valid - problem.design(columns, problem.valid) @ coefficients
     return float(100.0 * np.mean(residual**2) / np.var(y_valid))
@@ -202,7 +235,9 @@ def _mlxtend_seconds(problem: RegressionProblem) -> tuple[float, dict[int, tuple
 
     rows = np.concatenate([problem.train, problem.valid])
     fold = np.r_[np.full(problem.train.size, -1), np.zeros(problem.valid.size, int)]
-    x = np.hstack([problem.forced, problem.theta])[rows]
+    x = np.hstack([problem.forced, problem.theta])
+    # unit-norm columns as the search uses: unscaled, LinearRegression's rank cut drops p^3 ~ 1e-8
+    x = (x / np.linalg.norm(x[problem.train], axis=0))[rows]
     n_forced = problem.forced.shape[1]
     selector = ExhaustiveFeatureSelector(
         LinearRegression(fit_intercept=False), min_features=n_forced, max_features=x.shape[1],
@@ -236,15 +271,17 @@ def bench_exhaustive(quick: bool = False) -> list[dict]:
                                       repeats if n_terms < 24 else 3)
             checked = _sample_subsets(n_terms, 2**10 if n_terms <= 10 else 200, rng)
             checked += [best.columns for best in result.best_per_size]
-            start = time.perf_counter()
-            plain = {columns: plain_nmse(problem, columns) for columns in checked}
-            naive = (time.perf_counter() - start) / len(checked) * result.subsets
+            with threadpool_limits(1):  # one BLAS thread: the loop's fastest on a busy machine
+                start = time.perf_counter()
+                plain = {columns: plain_nmse(problem, columns) for columns in checked}
+                naive = (time.perf_counter() - start) / len(checked) * result.subsets
             row = {"n_terms": n_terms, "n_samples": n_samples, "subsets": result.subsets,
                    "seconds": seconds, "naive_seconds": naive,
                    "naive_extrapolated_from": len(checked),
                    "mlxtend_seconds": None, "identical": _identical(result, plain)}
-            if n_terms == 10 and not (quick and n_samples > 5_000):
-                row["mlxtend_seconds"], best = _mlxtend_seconds(problem)
+            if n_terms == 10:
+                with threadpool_limits(1):
+                    row["mlxtend_seconds"], best = _mlxtend_seconds(problem)
                 row["identical"] = row["identical"] and all(
                     best[b.size] == b.columns for b in result.best_per_size)
             rows.append(row)
