@@ -444,7 +444,7 @@ def simulate_modal(mass: ArrayLike, c: ArrayLike, k: ArrayLike, code: TermCode,
     force = _float_array(force, 2, "force")
     n_modes = force.shape[1]
     mass, c, k = (_vector(x, n_modes, name) for x, name in ((mass, "mass"), (c, "c"), (k, "k")))
-    coeffs = _coefficients(coeffs, code, (n_modes, code.n_terms))
+    coeffs = _coefficients(coeffs, code, (n_modes, code.n_terms), n_modes)
     _substep(dt, substeps)
     p0, v0 = _initial(p0, n_modes, "p0"), _initial(v0, n_modes, "v0")
     keep = np.any(coeffs != 0.0, axis=0)
@@ -503,7 +503,7 @@ def simulate_equation(mass: float, c: float, k: float, code: TermCode, coeffs: A
     """
     force, p_in, v_in, r = _equation_inputs(force, p_inputs, v_inputs, mode, dt, substeps)
     mass = float(_positive(np.array([mass], dtype=float), "mass")[0])
-    coeffs = _coefficients(coeffs, code, (code.n_terms,))
+    coeffs = _coefficients(coeffs, code, (code.n_terms,), p_in.shape[1])
     keep = coeffs != 0.0
     out = [np.empty(force.size) for _ in range(3)]
     status, last, time, amplitude = _equation_rk4(
@@ -546,7 +546,7 @@ def simulate_equations_batch(mass: float, c: ArrayLike, k: ArrayLike, code: Term
     force, p_in, v_in, r = _equation_inputs(force, p_inputs, v_inputs, mode, dt, substeps)
     mass = float(_positive(np.array([mass], dtype=float), "mass")[0])
     coeffs = np.atleast_2d(np.asarray(coeffs, dtype=float))
-    coeffs = _coefficients(coeffs, code, (coeffs.shape[0], code.n_terms))
+    coeffs = _coefficients(coeffs, code, (max(coeffs.shape[0], 1), code.n_terms), p_in.shape[1])
     n_models = coeffs.shape[0]
     c, k = (np.broadcast_to(np.asarray(x, dtype=float), (n_models,)).copy() for x in (c, k))
     codes = [_active_code(code, row != 0.0) for row in coeffs]
@@ -585,7 +585,12 @@ def _positive(x: np.ndarray, name: str) -> np.ndarray:
     return x
 
 
-def _coefficients(coeffs: ArrayLike, code: TermCode, shape: tuple[int, ...]) -> np.ndarray:
+def _coefficients(coeffs: ArrayLike, code: TermCode, shape: tuple[int, ...],
+                  n_modes: int) -> np.ndarray:
+    """Checked coefficients; also checks that the terms use only the simulated modes."""
+    if code.state.size and code.state.max() >= n_modes:
+        raise OptionError(f"a term uses mode {code.state.max() + 1}; only {n_modes} modes are "
+                          f"simulated")
     coeffs = np.ascontiguousarray(coeffs, dtype=float)
     if coeffs.shape != shape or not np.all(np.isfinite(coeffs)):
         raise OptionError(f"coeffs must be finite with shape {shape} for {code.n_terms} terms, "

@@ -317,3 +317,8 @@ def test_modal_bad_inputs_raise():
     with pytest.raises(OptionError, match="mode 3"):
         simulate_equation(1.0, 0.1, 1.0, DUFFING, [1.0], 3, force[:, 0], np.zeros((10, 2)),
                           np.zeros((10, 2)), DT)
+    with pytest.raises(OptionError, match="uses mode 2"):
+        simulate_modal([1.0], [0.1], [1.0], COUPLED, np.ones((1, 4)), force, DT)
+    with pytest.raises(OptionError, match="uses mode 2"):
+        simulate_equations_batch(1.0, 0.1, 1.0, COUPLED, np.ones((3, 4)), 1, force[:, 0],
+                                 np.zeros((10, 1)), np.zeros((10, 1)), DT)
