@@ -219,6 +219,14 @@ def test_wing_burst_decays_and_reports_its_times(wing):
     assert 0 < burst.t1 < burst.t2 < burst.t3 < t[-1]
 
 
+def test_noise_is_the_requested_fraction_of_each_channel_rms(replica):
+    burst = appropriated_burst(replica, 3, level=1.0)
+    noisy = replica.simulate(burst.record.force, noise=0.01, seed=3)
+    for clean, dirty in ((burst.record.accel, noisy.accel), (burst.record.force, noisy.force)):
+        rms = np.sqrt(np.mean(clean**2, axis=0))
+        np.testing.assert_allclose(np.std(dirty - clean, axis=0), 0.01 * rms, rtol=0.05)
+
+
 def test_burst_rejects_unknown_kind(replica):
     with pytest.raises(OptionError):
         appropriated_burst(replica, 1, kind="square")

@@ -14,7 +14,9 @@ with the paper's measured characteristic (Eq. 11 store 1, Eq. 12 store 2)
 root and the store lags behind: that is how the vertical shakers exercise the lateral pylons.
 
 The constant ``c0`` preloads the pylons, so the structure rests at a static equilibrium ``x_eq``
-with pylon deflections ``d0``. Everything linear here (modes, damping, modal truth) is the
+with pylon deflections ``d0``. A store's swing DOF carries nothing but its pylon, so at rest
+``g(d0) = 0``: ``d0`` is the root of Eq. 11/12 nearest zero (store 1 +1.3 um, store 2 -65 um), the
+stores lean and the wing stays undeformed. Everything linear here (modes, damping, modal truth) is the
 linearisation about ``x_eq``; about it the pylon force is ``g(d0) + g1 e + g2 e^2 + c3 e^3`` with
 ``e = d - d0``, ``g1 = c1 + 2 c2 d0 + 3 c3 d0^2`` and ``g2 = c2 + 3 c3 d0``.
 
@@ -343,6 +345,11 @@ class WingRig:
     fs: float
 
     @property
+    def springs(self) -> Springs:
+        """The two pylons as :class:`nlrdm.simulate.Springs` (Eq. 11-12 on ``d = D x``)."""
+        return Springs(self.pylon_direction, self.pylon_coeffs)
+
+    @property
     def d0(self) -> np.ndarray:
         """Static pylon deflections (m), shape (2,)."""
         return self.pylon_direction @ self.x_eq
@@ -451,9 +458,8 @@ class WingRig:
         (:func:`oversampled`), ``substeps`` Newmark steps per sample overall.
         """
         force = oversampled(checked_force(force, 2), OVERSAMPLE)
-        springs = Springs(self.pylon_direction, self.pylon_coeffs)
         response = integrate_physical(self.M, self.C, self.K, force @ self.shaker_forcing.T,
-                                      1.0 / (OVERSAMPLE * self.fs), springs=springs,
+                                      1.0 / (OVERSAMPLE * self.fs), springs=self.springs,
                                       x0=self.x_eq, substeps=max(1, substeps // OVERSAMPLE))
         return PhysicalResponse(*(a[::OVERSAMPLE] for a in (response.x, response.v, response.a)))
 
