@@ -255,6 +255,8 @@ class DiagnosisReport:
         if self.accepted and self.simulation_after is not None:
             lines.append(f"simulation NMSE with {self.accepted.effect}: {self.simulation_after:.4g} %")
         lines.append(f"verdict: {self.verdict}")
+        if self.figures:
+            lines.append("figures: " + ", ".join(self.figures))
         return "\n".join(lines)
 
 
@@ -410,13 +412,36 @@ def _typical_parameter(ctx: _Context, name: str) -> float:
     return float(grid[grid.size // 2])
 
 
+def band_share(terms: Sequence[Term], p: np.ndarray, v: np.ndarray, dt: float,
+               band_hz: tuple[float, float]) -> np.ndarray:
+    """Share of each term's norm that survives the regression's band-limiting.
+
+    Parameters
+    ----------
+    terms : sequence of Term
+    p, v : ndarray, shape (N, R)
+        Modal displacements (m) and velocities (m/s).
+    dt : float
+        Sampling interval (s).
+    band_hz : (float, float)
+        The integration band (Hz).
+
+    Returns
+    -------
+    ndarray, shape (len(terms),)
+        ``|band_limit(term)| / |term|``: about 0 for a constant (a static offset), of order 1
+        for a term with dynamic content.
+    """
+    raw = evaluate(terms, p, v)
+    return np.linalg.norm(band_limit(raw, dt, band_hz), axis=0) / np.linalg.norm(raw, axis=0)
+
+
 def _visible(ctx: _Context, name: str) -> bool:
     """False when band-limiting wipes the effect's columns out (a constant, a static offset)."""
     terms = _new_terms(ctx, name, _typical_parameter(ctx, name)) if effect(name).parameter \
         else _new_terms(ctx, name)
-    raw = evaluate(terms, ctx.states.p, ctx.states.v)
-    seen = band_limit(raw, ctx.record.dt, ctx.states.band_hz)
-    return bool(np.all(np.linalg.norm(seen, axis=0) > IDENTIFIABLE_SHARE * np.linalg.norm(raw, axis=0)))
+    share = band_share(terms, ctx.states.p, ctx.states.v, ctx.record.dt, ctx.states.band_hz)
+    return bool(np.all(share > IDENTIFIABLE_SHARE))
 
 
 def placebo_floor(problem: RegressionProblem, n_added: int, nmse_before: float) -> float:
@@ -465,7 +490,7 @@ def find_suspects(ctx: _Context, nmse_before: float) -> tuple[tuple[Suspect, ...
     for name in EFFECTS:
         if name in ctx.present:
             continue
-        if not EFFECTS[name].identifiable or not _visible(ctx, name):
+        if not _visible(ctx, name) or not EFFECTS[name].identifiable:
             hidden.append(name)
             continue
         found = _suspect(ctx, name, nmse_before)

@@ -18,6 +18,7 @@ from nlrdm.cli import main
 from nlrdm.diagnose import (
     RULE_RELATIVE,
     DiagnosisReport,
+    band_share,
     binned_rms,
     diagnose,
     force_phases,
@@ -189,6 +190,19 @@ def test_static_offset_not_identifiable_and_not_suggested():
     assert "static_offset" in report.not_identifiable
     assert "static_offset" not in [s.effect for s in report.suspects]
     assert report.verdict == "nothing missing", report.summary()
+
+
+def test_band_share_of_a_constant_is_zero_and_of_a_quadratic_is_not():
+    t = np.arange(4096) / FS
+    p = (1e-3 * np.exp(-t) * np.sin(2.0 * np.pi * 15.0 * t))[:, None]
+    v = np.gradient(p, 1.0 / FS, axis=0)
+    share = band_share([parse_term("1"), parse_term("p1^2"), parse_term("p1^3")], p, v, 1.0 / FS,
+                       (6.0, 67.5))
+    # a constant has no content above 6 Hz; p^2 keeps its second harmonic (30 Hz), p^3 its
+    # fundamental and third harmonic
+    assert share[0] < 1e-9
+    assert share[1] > 0.3
+    assert share[2] > 0.9
 
 
 def test_force_phases_match_the_burst_envelope():
