@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from nlrdm.errors import IntegrationError, OptionError
-from nlrdm.library import evaluate, parse_term
+from nlrdm.library import encode, evaluate, parse_term
+from nlrdm.simulate import simulate_modal
 from study.rigs import rig_summary
 from study.rigs.burst import appropriated_burst, true_pattern
 from study.rigs.replica import STABLE_LEVELS, UNSTABLE_LEVELS, replica_rig
-from study.rigs.wing import WingDesign, build_wing_rig, wing_rig
+from study.rigs.wing import OVERSAMPLE, WingDesign, build_wing_rig, oversampled, wing_rig
 
 TABLE1 = {"freq": [14.45, 17.42, 31.96, 76.47, 131.80],
           "zeta": [0.0050, 0.0049, 0.0061, 0.0033, 0.0031],
@@ -120,6 +121,23 @@ def test_wing_modal_truth_linear_part_is_diagonal(wing):
     k = phi.T @ (wing.K + D.T @ (g1[:, None] * D)) @ phi
     np.testing.assert_allclose(k, np.diag([t.k for t in wing.modal_truth((1, 2, 3))]),
                                atol=1e-6 * k.max())
+
+
+@pytest.mark.parametrize("mode", [3, pytest.param(1, marks=pytest.mark.slow)])
+def test_wing_truth_model_reproduces_physical_burst_response(wing, mode):
+    # the five-mode truth integrated in modal space against the physical FE rig: what is left
+    # is modal truncation (higher modes bent quasi-statically by the pylons), about 1 %
+    burst = appropriated_burst(wing, mode)
+    p_phys = wing.modal_coordinates(wing.response(burst.record.force).x)
+    truth = wing.modal_truth()
+    names = sorted({n for t in truth for n in t.terms})
+    coeffs = np.array([[t.terms.get(n, 0.0) for n in names] for t in truth])
+    force = oversampled(burst.record.force @ wing.modes(5).shapes_at_shakers, OVERSAMPLE)
+    p = simulate_modal([t.mass for t in truth], [t.c for t in truth], [t.k for t in truth],
+                       encode([parse_term(n) for n in names]), coeffs, force,
+                       1.0 / (OVERSAMPLE * wing.fs)).p[::OVERSAMPLE]
+    r = mode - 1
+    assert np.sqrt(np.mean((p[:, r] - p_phys[:, r]) ** 2)) < 0.02 * np.sqrt(np.mean(p_phys[:, r] ** 2))
 
 
 def test_store_free_decay_hardens_with_amplitude(wing):
