@@ -133,7 +133,14 @@ def section(out_dir: Path, quick: bool = False) -> str:
     for mode in modes:
         rungs, truth = rig_ladder(mode, out_dir)
         parts += _mode_part(mode, rungs, truth, out_dir)
-    parts += ["Reproduce: `nlrdm identify RECORD.npz --json --out cubic.json`, then "
+    parts += ["Reading the simulation column: the whole chirp record (some 20 s, hundreds of cycles on the "
+              "upper branch of a hardening backbone) is integrated from rest, so its NMSE is dominated by "
+              "accumulated phase drift — a stiffness error of a fraction of a percent shifts the simulated "
+              "cycles by a quarter period near the end of the sweep (see the zoom on the worst window). "
+              "The equation error, which the diagnosis ranks by, has no such drift. The refit with all of "
+              "the accepted effect's terms simulates better than the search's smaller rung-2 model, whose "
+              "tolerance rule keeps fewer quadratic terms.", "",
+              "Reproduce: `nlrdm identify RECORD.npz --json --out cubic.json`, then "
               "`nlrdm diagnose RECORD.npz --model cubic.json --plots DIR`, then "
               "`nlrdm identify RECORD.npz --add quadratic_stiffness`.", ""]
     return "\n".join(parts)
