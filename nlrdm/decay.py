@@ -40,7 +40,7 @@ class DecayCurve:
 
 
 def decay_curve(t: np.ndarray, y: np.ndarray, min_fraction: float = 0.02,
-                start: float = 0.0) -> DecayCurve:
+                start: float = 0.0, hysteresis: float = 0.005) -> DecayCurve:
     """Instantaneous frequency and damping of a free decay, cycle by cycle.
 
     Parameters
@@ -53,6 +53,9 @@ def decay_curve(t: np.ndarray, y: np.ndarray, min_fraction: float = 0.02,
         Cycles whose peak is below this fraction of the largest peak are dropped (noise floor).
     start : float
         Ignore the signal before this time (s), e.g. the hammer impact.
+    hysteresis : float
+        A crossing counts only after the signal has been below ``-hysteresis`` x its largest
+        absolute value since the previous one (noise near zero makes no extra cycles).
 
     Returns
     -------
@@ -63,7 +66,7 @@ def decay_curve(t: np.ndarray, y: np.ndarray, min_fraction: float = 0.02,
         raise RecordError(f"t and y must be matching 1-D arrays, got {t.shape}, {y.shape}")
     keep = t >= start
     t, y = t[keep], y[keep]
-    crossings = _upward_crossings(t, y)
+    crossings = _upward_crossings(t, y, hysteresis * np.abs(y).max())
     if crossings.size < 3:
         raise RecordError(f"the decay has {crossings.size} upward zero crossings; need 3+")
     peaks = np.array([_peak(t, y, a, b) for a, b in zip(crossings[:-1], crossings[1:],
@@ -76,9 +79,18 @@ def decay_curve(t: np.ndarray, y: np.ndarray, min_fraction: float = 0.02,
     return DecayCurve(0.5 * (edges[:-1] + edges[1:]), peaks, 1.0 / np.diff(edges), zeta)
 
 
-def _upward_crossings(t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Times (s) where ``y`` crosses zero upwards, linearly interpolated."""
-    k = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+def _upward_crossings(t: np.ndarray, y: np.ndarray, band: float) -> np.ndarray:
+    """Times (s) where ``y`` crosses zero upwards after dipping below ``-band``, interpolated."""
+    candidates = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    low = np.flatnonzero(y < -band)
+    kept, armed_after = [], -1
+    for k in candidates:
+        # armed if some sample in (previous kept crossing, k] went below -band
+        j = np.searchsorted(low, armed_after, side="right")
+        if j < low.size and low[j] <= k:
+            kept.append(k)
+            armed_after = k
+    k = np.array(kept, dtype=int)
     return t[k] - y[k] * (t[k + 1] - t[k]) / (y[k + 1] - y[k])
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.frf import FRF
 
-THRESHOLD_PERCENT = 0.2
+THRESHOLD_PERCENT = 0.3
 
 
 @dataclass(frozen=True)
@@ -93,14 +93,15 @@ def sdof_frequency(frf: FRF, freq_hz: float, entry: tuple[int, int],
     The receptance ``H = -A / w^2`` of one FRF entry is fitted by Levy's linearised least
     squares with ``(n0 + n1 s + n2 s^2) / (c0 + c1 s + s^2)``, ``s = i w``, on the lines of the
     window whose magnitude is above ``floor`` x the peak: exact for one mode plus a constant
-    residual, and it needs no pole model to converge. ``w_r = sqrt(c0)``.
+    residual, and it needs no pole model to converge. ``w_r = sqrt(c0)``. At least the five
+    lines nearest the peak are used.
     """
     near = _window(frf, freq_hz, half_width)
     omega = 2 * np.pi * frf.freq_hz[near]
     H = -frf.H[near, entry[0], entry[1]] / omega**2
     use = np.abs(H) >= floor * np.abs(H).max()
-    if use.sum() < 3:
-        raise IdentificationError(f"fewer than 3 lines near the peak at {freq_hz} Hz")
+    if use.sum() < 5:       # a spiky (noisy or distorted) peak: its five nearest lines
+        use = np.argsort(np.abs(np.arange(H.size) - np.argmax(np.abs(H))), kind="stable")[:5]
     w, h = omega[use] / omega[use].mean(), H[use]
     s = 1j * w
     design = np.column_stack([h, h * s, -np.ones_like(s), -s, -(s**2)])
@@ -114,6 +115,6 @@ def sdof_frequency(frf: FRF, freq_hz: float, entry: tuple[int, int],
 
 def _window(frf: FRF, freq_hz: float, half_width: float) -> np.ndarray:
     near = np.flatnonzero(np.abs(frf.freq_hz / freq_hz - 1.0) <= half_width)
-    if near.size < 3:
-        raise IdentificationError(f"fewer than 3 lines within {half_width:.0%} of {freq_hz} Hz")
+    if near.size < 5:
+        raise IdentificationError(f"fewer than 5 lines within {half_width:.0%} of {freq_hz} Hz")
     return near

@@ -24,6 +24,7 @@ import numpy as np
 from nlrdm.appropriate import force_pattern
 from nlrdm.errors import IdentificationError, OptionError, RecordError
 from nlrdm.frf import FRF, TimeRecord, h1_frf
+from nlrdm.io import write_json
 from nlrdm.polymax import pick_poles, stabilization_diagram
 
 
@@ -97,11 +98,8 @@ class ModalModel:
             raise RecordError(f"modal model JSON is malformed: {exc}") from exc
 
     def save(self, path: str | Path) -> None:
-        """Write the JSON to ``path`` atomically."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=1))
-        tmp.replace(path)
+        """Write the JSON to ``path`` atomically (``nlrdm.io.write_json``)."""
+        write_json(path, self.to_dict())
 
     @classmethod
     def load(cls, path: str | Path) -> ModalModel:
