@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from nlrdm.identify import Identification, identify
-from nlrdm.library import LIBRARIES, build_library
+from nlrdm.library import build_library, library_effects
 from nlrdm.model import ExtendedModalModel, ModalEquation
 from nlrdm.plots import plot_fit_against_terms, plot_restoring_surface
 from nlrdm.transform import to_modal
@@ -38,6 +38,7 @@ class RigIdentification:
     """
 
     name: str
+    library: str
     linear: RigModes
     tests: dict[int, BurstTest]
     results: dict[int, Identification]
@@ -56,18 +57,34 @@ class RigIdentification:
         return ExtendedModalModel(tuple(equations))
 
 
-def identify_rig(rig: Rig, noise: float = NOISE, seed: int = SEED,
-                 modes: tuple[int, ...] = NONLINEAR_MODES) -> RigIdentification:
-    """Appropriated burst of each nonlinear mode, modal transform, NL-RDM identification."""
+def identify_rig(rig: Rig, library: str = "cubic", retained: tuple[int, ...] | None = NONLINEAR_MODES,
+                 noise: float = NOISE, seed: int = SEED) -> RigIdentification:
+    """Appropriated burst of each nonlinear mode, modal transform, NL-RDM identification.
+
+    Parameters
+    ----------
+    rig : WingRig or ReplicaRig
+    library : str
+        Candidate library (``"cubic"`` is Eq. 14).
+    retained : tuple of int or None
+        Modes whose monomials enter the library; None lets each burst choose the modes that
+        respond to it (:func:`nlrdm.identify.responding_modes`).
+    noise : float
+        Sensor noise (fraction of each channel's RMS).
+    seed : int
+        Seed of the noise and of the random half split.
+    """
     linear = rig.modes(5)
     tests, results = {}, {}
-    for mode in modes:
+    for mode in NONLINEAR_MODES:
         tests[mode] = appropriated_burst(rig, mode, noise=noise, seed=seed + mode)
         record = to_modal(tests[mode].record, linear.shapes, linear.shapes_at_shakers,
                           linear.modal_mass, mode)
-        results[mode] = identify(record, modes=modes, seed=seed, start=tests[mode].t1)
-    truth = {t.mode: {"c": t.c, "k": t.k, **t.terms} for t in rig.modal_truth() if t.mode in modes}
-    return RigIdentification(rig_name(rig), linear, tests, results, truth)
+        results[mode] = identify(record, library=library, modes=retained, seed=seed,
+                                 start=tests[mode].t1)
+    truth = {t.mode: {"c": t.c, "k": t.k, **t.terms} for t in rig.modal_truth()
+             if t.mode in NONLINEAR_MODES}
+    return RigIdentification(rig_name(rig), library, linear, tests, results, truth)
 
 
 def _table2(run: RigIdentification) -> str:
@@ -81,7 +98,7 @@ def _table2(run: RigIdentification) -> str:
 
 
 def _table3(run: RigIdentification) -> str:
-    names = [t.name for t in build_library(LIBRARIES["cubic"], NONLINEAR_MODES, 1)]
+    names = [t.name for t in build_library(library_effects(run.library), NONLINEAR_MODES, 1)]
     header = "| term | " + " | ".join(f"mode {m} identified | mode {m} truth" for m in run.results) + " |"
     rows = [header, "|---|" + "---|---|" * len(run.results)]
     for j, name in enumerate(names, start=1):
@@ -93,36 +110,65 @@ def _table3(run: RigIdentification) -> str:
     return "\n".join(rows)
 
 
-def section(out_dir: Path, quick: bool = False) -> tuple[str, dict]:
-    """Markdown section of the NL-RDM identification on both rigs, its figures, its numbers."""
-    out_dir = Path(out_dir)
-    runs = [identify_rig(replica_rig()), identify_rig(wing_rig())]
-    parts = ["## NL-RDM identification of modes 1-3 (Tables 2-3, Figs. 13-16, Eqs. 15-16)", "",
-             f"Each nonlinear mode is driven by an appropriated burst (Eq. 13's chirp for modes 1 and 2, "
-             f"Eq. 8's triangular sine for mode 3) with the rig's MMIF pattern, {100 * NOISE:.1f} % sensor "
-             "noise; accelerations are transformed to modal space, integrated in the frequency domain "
-             "and the cubic library of Eq. 14 is searched exhaustively on a random half split "
-             f"(seed {SEED}); the chosen model is the smallest within the search's tolerance of the best.",
-             ""]
-    numbers: dict = {}
-    for run in runs:
-        title = {"replica": "Paper replica (truth: Eq. 15)",
-                 "wing": "Virtual wing rig (truth: pylon springs projected on the modes)"}[run.name]
-        fig13 = plot_fit_against_terms({f"mode {m}": r for m, r in run.results.items()},
-                                       out_dir / f"identification_{run.name}_fit_vs_terms.png")
-        parts += [f"### {title}", "", "Linear terms from the nonlinear fit (Table 2):", "", _table2(run), "",
-                  "Nonlinear coefficients (Table 3; 0 = not selected):", "", _table3(run), "",
-                  f"![fit against terms]({fig13.name})", "",
-                  "Validation NMSE of the best model of each size (Fig. 13); the circle marks the chosen "
-                  "model. Beyond it extra terms buy almost nothing: the tolerance rule stops there.", ""]
+RUNS = (("replica", "cubic", NONLINEAR_MODES,
+         "Paper replica, cubic library of Eq. 14 over modes 1-3 (truth: Eq. 15)"),
+        ("wing", "cubic", None,
+         "Virtual wing rig, cubic library of Eq. 14 (the paper's choice; truth: the pylon springs "
+         "projected on the modes)"),
+        ("wing", "quadratic+cubic", None,
+         "Virtual wing rig, quadratic and cubic library (what the diagnosis asks for)"))
+
+
+def _accuracy(run: RigIdentification) -> str:
+    """One sentence of measured accuracy: c, k and the direct cubic terms against the truth."""
+    sentences = []
+    for mode, result in run.results.items():
+        errors = relative_errors(result.equation, run.truth[mode])
+        direct = f"p{mode}^3"
+        cubic = (f", direct cubic {100 * errors[direct]:+.1f} %" if direct in errors
+                 else ", no direct cubic term")
+        sentences.append(f"mode {mode}: c {100 * errors['c']:+.1f} %, k {100 * errors['k']:+.2f} %{cubic}")
+    return "Errors against the truth — " + "; ".join(sentences) + "."
+
+
+def _run_text(run: RigIdentification, title: str, out_dir: Path, surfaces: bool) -> list[str]:
+    tag = f"{run.name}_{run.library.replace('+', '_')}"
+    fig13 = plot_fit_against_terms({f"mode {m}": r for m, r in run.results.items()},
+                                   out_dir / f"identification_{tag}_fit_vs_terms.png")
+    parts = [f"### {title}", "", "Linear terms from the nonlinear fit (Table 2):", "", _table2(run), "",
+             "Nonlinear coefficients (Table 3; 0 = not selected; terms of the retained modes "
+             f"{', '.join(str(r.equation.extra['modes']) for r in run.results.values())}):", "",
+             _table3(run), "", _accuracy(run), "", f"![fit against terms]({fig13.name})", ""]
+    if surfaces:
         for mode, result in run.results.items():
-            figure = plot_restoring_surface(result, out_dir / f"identification_{run.name}_surface_{mode}.png")
+            figure = plot_restoring_surface(result, out_dir / f"identification_{tag}_surface_{mode}.png")
             parts += [f"![mode {mode} surface]({figure.name})", ""]
-        model = run.model()
-        parts += ["Identified extended modal model (Eq. 15 analogue):", "", "```", model.text(), "```", "",
-                  "Direct-only submodel (Eq. 16 analogue):", "", "```", model.direct_only().text(), "```",
-                  ""]
-        numbers[run.name] = {
+    model = run.model()
+    return parts + ["Identified extended modal model (Eq. 15 analogue):", "", "```", model.text(), "```", "",
+                    "Direct-only submodel (Eq. 16 analogue):", "", "```", model.direct_only().text(), "```",
+                    ""]
+
+
+def section(out_dir: Path, quick: bool = False) -> tuple[str, dict]:
+    """Markdown section of the NL-RDM identification on both rigs, its figures, its numbers.
+
+    ``quick`` changes nothing here: the six bursts and searches take about ten seconds.
+    """
+    out_dir = Path(out_dir)
+    rigs = {"replica": replica_rig(), "wing": wing_rig()}
+    parts = ["## NL-RDM identification of modes 1-3 (Tables 2-3, Figs. 13-16, Eqs. 15-16)", "",
+             "Each nonlinear mode is driven by an appropriated burst (Eq. 13's chirp for modes 1 and 2, "
+             f"Eq. 8's triangular sine for mode 3) with the rig's MMIF pattern and {100 * NOISE:.1f} % "
+             "sensor noise; accelerations are transformed to modal space and integrated in the frequency "
+             "domain, and every subset of the library is fitted on a random half of the samples "
+             f"(seed {SEED}) and scored on the other half. The chosen model is the smallest whose "
+             "validation NMSE is within the search's tolerance of the best (Fig. 13: circles); the bare "
+             "minimum would add terms that buy 1e-5 % or less.", ""]
+    numbers: dict = {}
+    for name, library, retained, title in RUNS:
+        run = identify_rig(rigs[name], library=library, retained=retained)
+        parts += _run_text(run, title, out_dir, surfaces=library != "cubic" or name == "replica")
+        numbers[f"{name}/{library}"] = {
             mode: {"equation": r.equation.to_dict(), "truth": run.truth[mode],
                    "burst": {"kind": run.tests[mode].kind, "level_N": run.tests[mode].level,
                              "freq_hz": list(run.tests[mode].freq_hz)}}
