@@ -104,6 +104,12 @@ def test_chirp_continuous_at_t1_t2_and_zero_after_t3():
     assert np.all(f[T >= T3] == 0.0)
 
 
+def test_chirp_with_equal_frequencies_is_the_triangular_burst_sine():
+    chirp = burst_chirp(T, 15.0, 15.0, 2.0, T1, T2, T3)
+    sine = burst_sine(T, 15.0, 2.0, T1, T2, T3, envelope="triangular")
+    np.testing.assert_allclose(chirp, sine, atol=1e-12)
+
+
 def test_burst_random_uncorrelated_band_limited_and_zero_after_t_on():
     rng = np.random.default_rng(3)
     force = burst_random(T, 2, (5.0, 150.0), 2.0, 6.0, rng)

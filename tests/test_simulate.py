@@ -111,6 +111,19 @@ def test_newmark_mdof_with_stiff_khz_mode_stable_and_matches_exact():
     np.testing.assert_allclose(fine.x, analytic, atol=3e-3 * scale)
 
 
+def test_newmark_conserves_energy_of_undamped_chain_with_khz_modes():
+    # average acceleration conserves the energy of a linear undamped system exactly: the
+    # invariant behind its unconditional stability
+    M, K = chain(60, (2 * np.pi * 2000.0) ** 2)
+    top = np.sqrt(np.max(np.linalg.eigvalsh(K))) / (2 * np.pi)
+    assert top > 10 * FS  # modes far above the sampling rate
+    x0 = np.random.default_rng(1).normal(size=60) * 1e-3
+    resp = integrate_physical(M, np.zeros((60, 60)), K, np.zeros((int(FS), 60)), DT, x0=x0)
+    energy = 0.5 * np.einsum("ti,ij,tj->t", resp.v, M, resp.v) + 0.5 * np.einsum(
+        "ti,ij,tj->t", resp.x, K, resp.x)
+    np.testing.assert_allclose(energy, energy[0], rtol=1e-9)
+
+
 def test_newmark_is_second_order_step_halving():
     M, K = chain(3, (2 * np.pi * 6.0) ** 2)
     C = 0.01 * K
