@@ -16,7 +16,8 @@ matrices carried down the tree:
 
 The validation sum of squares of the model is ``V[y, y]``, identical to ``y^T y - 2 b^T X^T y +
 b^T X^T X b`` on the validation half. A child's matrices only need the columns after ``j``, so
-the amortised cost per subset is a constant (about 6 (n + 1)-sized rows): ~10^8 subsets/s.
+the amortised cost per subset is a constant (about four entries of each matrix, since the
+subsets with ``t`` columns still to come number ``2^(n-t)``): ~10^8 subsets/s on 2 cores.
 
 Columns are scaled to unit norm on the training half first. A pivot ``A[j, j]`` below
 ``pivot_tol`` means column ``j`` is (almost) in the span of the model's other columns (its
@@ -27,11 +28,12 @@ skipped and counted, never scored with garbage.
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.regression import RegressionProblem, Selection
@@ -59,7 +61,7 @@ PREFIX_BITS = 6
 """The first columns' in/out pattern splits the walk into ``2**PREFIX_BITS`` equal parallel tasks."""
 
 PARALLEL_MIN_CANDIDATES = 17
-"""Smaller libraries (under ~2 ms of walk) run on one thread: a parallel launch costs more."""
+"""Smaller libraries (under ~2 ms of walk) run on one thread: starting threads costs more."""
 
 MAX_SCORED_CANDIDATES = 26
 """Largest library for which all 2^n scores may be kept (2^26 float64 = 512 MiB)."""
@@ -120,6 +122,13 @@ class SearchResult:
     rule: str
     scores: np.ndarray | None = None
     top: tuple[SizeBest, ...] = ()
+
+    def summary(self) -> dict:
+        """The ``"search"`` object of ``nlrdm identify --json`` (issue 7): best per size, counts."""
+        return {"best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
+                                  for b in self.best_per_size],
+                "subsets": self.subsets, "skipped": self.skipped, "seconds": self.seconds,
+                "rule": self.rule}
 
 
 @dataclass(frozen=True)
@@ -307,51 +316,47 @@ def _counts(n):  # pragma: no cover - compiled
     return counts
 
 
-@njit(cache=True)
-def _buffers(n, n_tasks, keep_scores, top_k):  # pragma: no cover - compiled
-    """Per-task best-per-size and top-K records, and the optional 2^n score array."""
-    best_sse = np.full((n_tasks, n + 1), np.inf)
-    best_mask = np.full((n_tasks, n + 1), -1, np.int64)
-    scores = np.full((1 << n) if keep_scores else 0, np.inf)
-    top_sse = np.full((n_tasks, top_k), np.inf)
-    top_mask = np.full((n_tasks, top_k), -1, np.int64)
-    return best_sse, best_mask, scores, top_sse, top_mask
-
-
-@njit(cache=True, parallel=True)
-def _walk_parallel(a0, v0, max_size, tol, keep_scores, top_k):  # pragma: no cover - compiled
-    """All subsets, split into ``2**prefix`` tasks over the first columns' in/out pattern."""
+@njit(cache=True, nogil=True)
+def _walk_tasks(first, last, a0, v0, prefix, max_size, tol, counts, best_sse, best_mask,
+                scores, top_sse, top_mask, scored, skipped):  # pragma: no cover - compiled
+    """Tasks ``first`` .. ``last - 1`` of the walk; without the GIL, so threads run it at once."""
     n = a0.shape[0] - 1
-    prefix = min(n, PREFIX_BITS)
-    n_tasks = 1 << prefix
-    counts = _counts(n)
-    best_sse, best_mask, scores, top_sse, top_mask = _buffers(n, n_tasks, keep_scores, top_k)
-    scored = np.zeros(n_tasks, np.int64)
-    skipped = np.zeros(n_tasks, np.int64)
-    for task in prange(n_tasks):
+    for task in range(first, last):
         scored[task], skipped[task] = _walk_task(
             task, a0, v0, n, prefix, max_size, tol, counts, best_sse[task], best_mask[task],
             scores, top_sse[task], top_mask[task])
-    return best_sse, best_mask, scores, top_sse, top_mask, scored.sum(), skipped.sum()
-
-
-@njit(cache=True)
-def _walk_serial(a0, v0, max_size, tol, keep_scores, top_k):  # pragma: no cover - compiled
-    """The same walk on one thread: a parallel launch costs more than small libraries."""
-    n = a0.shape[0] - 1
-    counts = _counts(n)
-    best_sse, best_mask, scores, top_sse, top_mask = _buffers(n, 1, keep_scores, top_k)
-    scored, skipped = _walk_task(0, a0, v0, n, 0, max_size, tol, counts, best_sse[0],
-                                 best_mask[0], scores, top_sse[0], top_mask[0])
-    return best_sse, best_mask, scores, top_sse, top_mask, scored, skipped
 
 
 def _walk(a0: np.ndarray, v0: np.ndarray, max_size: int, tol: float, keep_scores: bool,
           top_k: int) -> tuple:
-    """The compiled walk, on all threads when the library is large enough to pay for it."""
+    """All subsets, as ``2**prefix`` equal tasks over the first columns' in/out pattern.
+
+    Large libraries run the tasks on ``numba.get_num_threads()`` Python threads (the compiled
+    walk releases the GIL). Not numba's ``prange``: its OpenMP threads spin while they wait, which
+    on a busy machine doubled both the CPU time and the wall time of the walk.
+    """
     n = a0.shape[0] - 1
-    walk = _walk_parallel if n >= PARALLEL_MIN_CANDIDATES else _walk_serial
-    return walk(a0, v0, max_size, tol, keep_scores, top_k)
+    threads = numba.get_num_threads() if n >= PARALLEL_MIN_CANDIDATES else 1
+    prefix = min(n, PREFIX_BITS) if threads > 1 else 0
+    n_tasks = 1 << prefix
+    counts = _counts(n)
+    best_sse = np.full((n_tasks, n + 1), np.inf)
+    best_mask = np.full((n_tasks, n + 1), -1, np.int64)
+    scores = np.full(2**n if keep_scores else 0, np.inf)
+    top_sse = np.full((n_tasks, top_k), np.inf)
+    top_mask = np.full((n_tasks, top_k), -1, np.int64)
+    scored = np.zeros(n_tasks, np.int64)
+    skipped = np.zeros(n_tasks, np.int64)
+    arguments = (a0, v0, prefix, max_size, tol, counts, best_sse, best_mask, scores, top_sse,
+                 top_mask, scored, skipped)
+    if threads == 1:
+        _walk_tasks(0, n_tasks, *arguments)
+    else:
+        chunk = max(1, n_tasks // (4 * threads))  # a few per thread: a busy core takes fewer
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(lambda first: _walk_tasks(first, first + chunk, *arguments),
+                          range(0, n_tasks, chunk)))
+    return best_sse, best_mask, scores, top_sse, top_mask, int(scored.sum()), int(skipped.sum())
 
 
 def choose_size(nmse_per_size: np.ndarray, rule: str = "tolerance",
@@ -432,7 +437,8 @@ def exhaustive_search(problem: RegressionProblem, max_size: int | None = None,
                                  for b in per_size]}
     selection = Selection.refit(problem, "exhaustive", chosen.columns, seconds, details)
     return SearchResult(per_size, selection, int(scored), int(skipped), seconds, rule_text,
-                        scores * gram.sse_to_nmse if keep_scores else None, top)
+                        np.maximum(scores * gram.sse_to_nmse, 0.0) if keep_scores else None,
+                        top)
 
 
 def select_exhaustive(problem: RegressionProblem, **options) -> Selection:
@@ -447,8 +453,9 @@ def mask_columns(mask: int) -> tuple[int, ...]:
 
 def _scored(problem: RegressionProblem, mask: int, sse: float, factor: float) -> SizeBest:
     columns = mask_columns(mask)
+    # a noise-free fit's sum of squares is round-off and may come out a hair below zero
     return SizeBest(len(columns), tuple(problem.names[j] for j in columns), columns,
-                    float(sse * factor))
+                    max(float(sse * factor), 0.0))
 
 
 def _best_per_size(problem, best_sse, best_mask, factor, max_size) -> tuple[SizeBest, ...]:
@@ -487,7 +494,3 @@ def _check_options(n, max_size, rule, tolerance, keep_scores, top_k, pivot_tol) 
         raise OptionError(f"max_size must lie in 0..{n}, got {max_size}")
     return max_size
 
-
-def set_threads(threads: int) -> None:
-    """Number of threads of the parallel walk (numba's thread pool, at most the core count)."""
-    numba.set_num_threads(threads)

@@ -24,14 +24,17 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import combinations_with_replacement
 
+import numba
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from nlrdm.leaps import branch_and_bound_search
 from nlrdm.regression import RegressionProblem, split_half
 from nlrdm.search import DEFAULT_TOLERANCE, choose_model, exhaustive_search
 
@@ -218,13 +221,15 @@ def _sample_subsets(n: int, count: int, rng: np.random.Generator) -> list[tuple[
     return [tuple(j for j in range(n) if (int(mask) >> j) & 1) for mask in masks]
 
 
-def _median_seconds(function: Callable[[], object], repeats: int) -> float:
-    seconds = []
+def _median_seconds(function: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Median wall-clock and CPU (all threads of this process) seconds over ``repeats`` calls."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         function()
-        seconds.append(time.perf_counter() - start)
-    return float(np.median(seconds))
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return float(np.median(wall)), float(np.median(cpu))
 
 
 def _mlxtend_seconds(problem: RegressionProblem) -> tuple[float, dict[int, tuple[int, ...]]]:
@@ -267,8 +272,8 @@ def bench_exhaustive(quick: bool = False) -> list[dict]:
         for n_terms in sizes:
             problem = bench_problem(n_terms, n_samples)
             result = exhaustive_search(problem)
-            seconds = _median_seconds(lambda p=problem: exhaustive_search(p),
-                                      repeats if n_terms < 24 else 3)
+            seconds, cpu = _median_seconds(lambda p=problem: exhaustive_search(p),
+                                           repeats if n_terms < 24 else 3)
             checked = _sample_subsets(n_terms, 2**10 if n_terms <= 10 else 200, rng)
             checked += [best.columns for best in result.best_per_size]
             with threadpool_limits(1):  # one BLAS thread: the loop's fastest on a busy machine
@@ -276,7 +281,7 @@ def bench_exhaustive(quick: bool = False) -> list[dict]:
                 plain = {columns: plain_nmse(problem, columns) for columns in checked}
                 naive = (time.perf_counter() - start) / len(checked) * result.subsets
             row = {"n_terms": n_terms, "n_samples": n_samples, "subsets": result.subsets,
-                   "seconds": seconds, "naive_seconds": naive,
+                   "seconds": seconds, "cpu_seconds": cpu, "naive_seconds": naive,
                    "naive_extrapolated_from": len(checked),
                    "mlxtend_seconds": None, "identical": _identical(result, plain)}
             if n_terms == 10:
@@ -300,30 +305,61 @@ def _identical(result, plain: dict[tuple[int, ...], float]) -> bool:
     return True
 
 
-SECTIONS: dict[str, Callable[[bool], list[dict]]] = {"exhaustive": bench_exhaustive}
+def bench_branch_and_bound(quick: bool = False) -> list[dict]:
+    """Leaps and bounds on 35 and 50 candidates (five modes), against the size of the space."""
+    rows = []
+    for damping in (False, True):
+        for max_size in ((6,) if quick else (6, 8, 10)):
+            problem = five_mode_problem(20_000, damping=damping)
+            result = branch_and_bound_search(problem, max_size)
+            seconds, _ = _median_seconds(
+                lambda p=problem, s=max_size: branch_and_bound_search(p, s), 3)
+            n = problem.n_candidates
+            rows.append({"n_terms": n, "max_size": max_size, "n_samples": 20_000,
+                         "subsets_scored": result.subsets,
+                         "subsets_in_space": sum(math.comb(n, k) for k in range(max_size + 1)),
+                         "seconds": seconds, "chosen": list(result.selection.terms)})
+    return rows
+
+
+SECTIONS: dict[str, Callable[[bool], list[dict]]] = {"exhaustive": bench_exhaustive,
+                                                     "branch_and_bound": bench_branch_and_bound}
 """Benchmark sections: name -> function(quick) returning JSON rows."""
 
 
 def run_bench(quick: bool = False) -> dict:
     """Every section of the benchmark, as the JSON object ``python -m study bench --json`` prints."""
-    return {name: section(quick) for name, section in SECTIONS.items()}
+    result = {name: section(quick) for name, section in SECTIONS.items()}
+    result["machine"] = {"cores": os.cpu_count(), "threads": numba.get_num_threads(),
+                         "load_average_1min": os.getloadavg()[0]}
+    return result
 
 
 def format_bench(result: dict) -> str:
     """The exhaustive-search table, ratios and the extrapolation said in words."""
-    lines = ["Exhaustive search (c, k always in; seconds = median of repeats, Gram build included)",
-             f"{'n':>3} {'N':>6} {'subsets':>9} {'seconds':>9} {'subsets/s':>10} "
+    machine = result.get("machine", {})
+    lines = ["Exhaustive search (c, k always in; seconds = median of repeats, Gram build included;"
+             f" {machine.get('threads')} threads, load average {machine.get('load_average_1min')})",
+             f"{'n':>3} {'N':>6} {'subsets':>9} {'seconds':>9} {'cpu s':>8} {'subsets/s':>10} "
              f"{'plain loop s*':>13} {'x loop':>9} {'mlxtend s':>9} {'x mlxtend':>9} identical"]
     for row in result.get("exhaustive", []):
         mlx = row["mlxtend_seconds"]
         lines.append(
             f"{row['n_terms']:>3} {row['n_samples']:>6} {row['subsets']:>9} "
-            f"{row['seconds']:>9.4f} {row['subsets'] / row['seconds']:>10.3g} "
+            f"{row['seconds']:>9.4f} {row['cpu_seconds']:>8.4f} "
+            f"{row['subsets'] / row['seconds']:>10.3g} "
             f"{row['naive_seconds']:>13.4g} {row['naive_seconds'] / row['seconds']:>9.3g} "
             + (f"{mlx:>9.3f} {mlx / row['seconds']:>9.3g}" if mlx else f"{'-':>9} {'-':>9}")
             + f" {row['identical']}")
     lines.append("* plain loop: numpy.linalg.lstsq per subset, timed on the sampled subsets "
                  "(naive_extrapolated_from) and extrapolated to all of them.")
+    if result.get("branch_and_bound"):
+        lines += ["", "Branch and bound (leaps and bounds on the training RSS, 5 kept per size)",
+                  f"{'n':>3} {'max size':>8} {'scored':>8} {'in space':>12} {'seconds':>8} chosen"]
+        for row in result["branch_and_bound"]:
+            lines.append(f"{row['n_terms']:>3} {row['max_size']:>8} {row['subsets_scored']:>8} "
+                         f"{row['subsets_in_space']:>12} {row['seconds']:>8.3f} "
+                         f"{' '.join(row['chosen'])}")
     return "\n".join(lines)
 
 

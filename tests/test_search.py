@@ -90,18 +90,21 @@ def test_coloured_noise_tolerance_rule_still_finds_true_support():
     assert hits >= 15
 
 
-def test_collinear_subsets_are_skipped_and_counted():
-    problem = bench_problem(10, 2_000)
+@pytest.mark.parametrize(("n", "pair"), [(10, (2, 7)), (18, (2, 7)), (18, (1, 4))])
+def test_collinear_subsets_are_skipped_and_counted(n, pair):
+    problem = bench_problem(n, 2_000)
     theta = problem.theta.copy()
-    theta[:, 7] = 3.0 * theta[:, 2]
+    theta[:, pair[1]] = 3.0 * theta[:, pair[0]]
     problem = RegressionProblem(theta, problem.y, problem.forced, problem.names,
                                 problem.forced_names, problem.train, problem.valid)
     result = exhaustive_search(problem, keep_scores=True)
-    assert result.skipped == 2**8
-    assert result.subsets + result.skipped == 2**10
-    both = [mask for mask in range(2**10) if (mask >> 2) & 1 and (mask >> 7) & 1]
+    assert result.skipped == 2 ** (n - 2)
+    assert result.subsets + result.skipped == 2**n
+    masks = np.arange(2**n)
+    both = ((masks >> pair[0]) & 1) & ((masks >> pair[1]) & 1) == 1
     assert np.all(np.isinf(result.scores[both]))
-    assert not any({2, 7} <= set(b.columns) for b in result.best_per_size)
+    assert np.all(np.isfinite(result.scores[~both]))
+    assert not any(set(pair) <= set(b.columns) for b in result.best_per_size)
 
 
 def test_max_size_counts_binomial_subsets_and_keeps_best_of_full_search():
@@ -112,8 +115,9 @@ def test_max_size_counts_binomial_subsets_and_keeps_best_of_full_search():
     assert limited.best_per_size == full.best_per_size[:5]
 
 
-def test_top_k_is_the_k_smallest_of_all_scores():
-    problem = bench_problem(12, 2_000)
+@pytest.mark.parametrize("n", [12, 18])
+def test_top_k_is_the_k_smallest_of_all_scores(n):
+    problem = bench_problem(n, 2_000)
     result = exhaustive_search(problem, keep_scores=True, top_k=9)
     order = np.argsort(result.scores)[:9]
     assert [b.columns for b in result.top] == [mask_columns(m) for m in order]
