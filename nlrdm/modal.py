@@ -74,6 +74,16 @@ class ModalModel:
         """Mass-normalised shapes ``phi / sqrt(m)`` (n_sensors, n)."""
         return self.shapes / np.sqrt(self.modal_mass)
 
+    def summary(self) -> str:
+        """Readable table of the modes (the command line's text output)."""
+        lines = ["mode  frequency_hz  damping_%  modal_mass_kg  appropriation  nonlinear"]
+        for r in range(self.freq_hz.size):
+            pattern = ":".join(f"{p:.2f}" for p in self.appropriation[:, r])
+            lines.append(f"{r + 1:>4}  {self.freq_hz[r]:>12.4f}  {100 * self.zeta[r]:>9.3f}  "
+                         f"{self.modal_mass[r]:>13.4f}  {pattern:>13}  "
+                         f"{'yes' if self.nonlinear[r] else 'no':>9}")
+        return "\n".join(lines)
+
     def to_dict(self) -> dict:
         """The DESIGN.md JSON object ``{"modes": [...]}``."""
         return {"modes": [{"frequency_hz": float(self.freq_hz[r]),

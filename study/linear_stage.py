@@ -218,10 +218,10 @@ def homogeneity_table(homog: Homogeneity) -> str:
 def plot_frf_levels(frfs: list[FRF], levels, band: tuple[float, float], path: Path) -> Path:
     """Store 1 lateral / shaker 1 accelerance at each level in a band (Figs. 9-10)."""
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    for frf, level in zip(frfs, levels, strict=True):
+    for i, (frf, level) in enumerate(zip(frfs, levels, strict=True)):
         keep = (frf.freq_hz >= band[0]) & (frf.freq_hz <= band[1])
         ax.semilogy(frf.freq_hz[keep], np.abs(frf.H[keep, STORE1_LATERAL, 0]),
-                    label=f"{level:g} N rms")
+                    label=f"{level:g} N rms", zorder=len(frfs) - i)   # low levels on top
     ax.set(xlabel="Frequency (Hz)", ylabel="|H| store 1 lateral / shaker 1 (m/s²/N)",
            title=f"FRF at several burst-random levels, {band[0]:g}-{band[1]:g} Hz")
     ax.legend()

@@ -2,6 +2,7 @@
 the wing rig's tuning): exact on noise-free data, within the GVT tolerances under noise."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -103,3 +104,22 @@ def test_bad_options_and_records(system):
     other = dataclasses.replace(recs[1], shaker_sensor=np.array([1, 3]))
     with pytest.raises(RecordError, match="shaker_sensor"):
         estimate_modal_model([recs[0], other])
+
+
+def test_command_line_on_npz_records_of_an_unseen_structure(tmp_path, capsys, system):
+    from nlrdm.cli import main
+    from nlrdm.io import PhysicalRecord, write_physical
+
+    paths = []
+    for k, rec in enumerate(burst_records(system, n_records=4, noise=0.02, seed=8)):
+        paths.append(str(tmp_path / f"burst{k}.npz"))
+        write_physical(paths[-1], PhysicalRecord(t=rec.t, force=rec.force, accel=rec.accel,
+                                                 shaker_sensor=rec.shaker_sensor))
+    out = tmp_path / "modal.json"
+    assert main(["modal", *paths, "--band", "5", "100", "--json", "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    freq = [m["frequency_hz"] for m in printed["modes"]]
+    np.testing.assert_allclose(freq, system.freq_hz, rtol=0.005)
+    assert ModalModel.load(out).freq_hz.size == 5
+    assert main(["modal", *paths, "--modes", "2"]) == 0
+    assert "frequency_hz" in capsys.readouterr().out
