@@ -239,12 +239,20 @@ class SteppedSineStep:
         First sample of the measurement window (steady state assumed).
     stop : int
         One past the last sample of the step; the next step starts here.
+    fs : float
+        Sampling rate (Hz) the indices refer to.
     """
 
     freq_hz: float
     start: int
     measure_start: int
     stop: int
+    fs: float
+
+    @property
+    def times(self) -> tuple[float, float, float]:
+        """Start of settling, start of measurement and end of the step (s)."""
+        return self.start / self.fs, self.measure_start / self.fs, self.stop / self.fs
 
 
 def stepped_sine_schedule(freqs_hz: ArrayLike, settle_cycles: float, measure_cycles: int,
@@ -284,7 +292,7 @@ def stepped_sine_schedule(freqs_hz: ArrayLike, settle_cycles: float, measure_cyc
     for f in order[sweep]:
         measure_start = start + int(round(settle_cycles * fs / f))
         stop = measure_start + max(int(round(measure_cycles * fs / f)), 1)
-        steps.append(SteppedSineStep(float(f), start, measure_start, stop))
+        steps.append(SteppedSineStep(float(f), start, measure_start, stop, float(fs)))
         start = stop
     return tuple(steps)
 

@@ -148,6 +148,9 @@ def test_stepped_sine_schedule_steps_are_contiguous_in_sweep_order(sweep):
     for s in steps:
         assert s.measure_start - s.start == round(20 * FS / s.freq_hz)
         assert s.stop - s.measure_start == round(10 * FS / s.freq_hz)
+        t_start, t_measure, t_stop = s.times
+        assert t_measure - t_start == pytest.approx(20 / s.freq_hz, abs=1 / FS)
+        assert t_stop - t_measure == pytest.approx(10 / s.freq_hz, abs=1 / FS)
 
 
 def test_stepped_sine_continuous_phase_and_frequency_per_step():
