@@ -20,14 +20,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from nlrdm.appropriate import mmif  # noqa: E402
+from nlrdm.appropriate import mmif, quadrature_index  # noqa: E402
 from nlrdm.decay import decay_curve  # noqa: E402
 from nlrdm.frf import FRF, h1_frf  # noqa: E402
 from nlrdm.homogeneity import Homogeneity, homogeneity_check  # noqa: E402
 from nlrdm.modal import ModalModel, mac, modal_model_from_frf  # noqa: E402
 from nlrdm.polymax import Stabilization, stabilization_diagram  # noqa: E402
 from nlrdm.signals import apply_pattern, burst_random, stepped_sine, stepped_sine_schedule  # noqa: E402,E501
-from nlrdm.stepped import SteppedResponse, jump_frequencies, stepped_response  # noqa: E402
+from nlrdm.stepped import (  # noqa: E402
+    SteppedResponse,
+    harmonic_fit,
+    jump_frequencies,
+    stepped_response,
+)
 from study.rigs.wing import WingRig, wing_rig  # noqa: E402
 
 STORE1_LATERAL = 7   # sensor index of store 1's lateral accelerometer (Figs. 9-10)
@@ -48,6 +53,7 @@ class StageConfig:
     stepped_steps: int = 25
     settle_cycles: float = 30.0
     decay_velocities: tuple[float, ...] = (0.1, 0.3, 0.5)       # hammer, m/s
+    purity_force: float = 0.05                                   # sine dwell amplitude, N
 
 
 QUICK = StageConfig(levels=(0.25, 10.0), records_low=4, records_high=2, duration_s=16.0,
@@ -78,6 +84,7 @@ def run_linear_stage(out_dir: str | Path, quick: bool = False, seed: int = 0) ->
     model.save(out / "modal_model.json")
     stepped = stepped_campaign(rig, cfg)
     decays = decay_campaign(rig, cfg)
+    purity = purity_campaign(rig, model, cfg.purity_force)
     figures = [plot_frf_levels(frfs, cfg.levels, (12.0, 20.0), out / "fig09_frf_modes12.png"),
                plot_frf_levels(frfs, cfg.levels, (29.0, 35.0), out / "fig10_frf_mode3.png"),
                plot_stabilization(stab, frfs[0], model, out / "stabilization.png"),
@@ -86,6 +93,7 @@ def run_linear_stage(out_dir: str | Path, quick: bool = False, seed: int = 0) ->
                plot_stepped(stepped, out / "fig12_stepped_sine.png"),
                plot_decay(decays, out / "fig07_fig08_store_decay.png")]
     results = summarize(rig, model, homog, stepped, decays)
+    results["purity"] = purity
     results["figures"] = [f.name for f in figures]
     results["seconds"] = time.perf_counter() - start
     return results
@@ -115,6 +123,25 @@ def stepped_campaign(rig: WingRig, cfg: StageConfig) -> dict:
         for amp in cfg.stepped_levels:
             force = apply_pattern(stepped_sine(schedule, amp, rig.fs), np.array(pattern))
             out[(name, amp)] = stepped_response(rig.simulate(force), schedule)
+    return out
+
+
+def purity_campaign(rig: WingRig, model: ModalModel, amplitude: float) -> dict:
+    """Sine dwell at each identified frequency: quadrature index with the MMIF pattern and with
+    shaker 1 alone (mode purity of the appropriated response)."""
+    out = {}
+    for r, f in enumerate(model.freq_hz):
+        settle = 5.0 / (model.zeta[r] * 2 * np.pi * f)               # five time constants
+        n = int(round((settle + 20.0 / f) * rig.fs))
+        t = np.arange(n) / rig.fs
+        window = slice(int(round(settle * rig.fs)), n)
+        row = {}
+        for name, pattern in (("mmif", model.appropriation[:, r]), ("shaker 1", np.array([1.0, 0.0]))):
+            rec = rig.simulate(apply_pattern(amplitude * np.sin(2 * np.pi * f * t), pattern))
+            x = harmonic_fit(t[window], rec.accel[window], f)
+            force = harmonic_fit(t[window], rec.force[window], f)
+            row[name] = quadrature_index(x, force)
+        out[f"mode {r + 1}"] = row
     return out
 
 

@@ -39,6 +39,14 @@ def test_wing_rig_acceptance_of_issue_3(stage):
 
 
 @pytest.mark.slow
+def test_appropriated_dwell_is_purer_than_one_shaker(stage):
+    _, res = stage
+    for mode, row in res["purity"].items():
+        assert row["mmif"] > 0.95, mode
+        assert row["mmif"] >= row["shaker 1"], mode
+
+
+@pytest.mark.slow
 def test_figures_tables_and_modal_model_written(stage):
     out, res = stage
     for name in res["figures"]:
