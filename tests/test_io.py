@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
-from nlrdm import io
+from nlrdm import io, records
 from nlrdm.errors import NlrdmError, OptionError, RecordError
 
 FS = 1024.0
@@ -481,24 +481,24 @@ def test_writers_refuse_missing_folder_and_wrong_format(tmp_path):
 def test_decay_ratio_of_an_exponential_equals_the_analytic_value():
     t = np.arange(2000) / FS
     alpha = 3.0
-    ratio = io.decay_ratio(np.exp(-alpha * t), t)
+    ratio = records.decay_ratio(np.exp(-alpha * t), t)
     width = int(np.count_nonzero(t >= t[-1] - 0.05 * t[-1]))
     # the last window is the first shifted by N - width samples: every sample scaled alike
     assert_allclose(ratio, [np.exp(-alpha * (t.size - width) / FS)], rtol=1e-9)
 
 
 def test_check_decayed_warns_only_for_a_response_that_has_not_died_out():
-    assert io.check_decayed(physical()) is None
+    assert records.check_decayed(physical()) is None
     t = np.arange(N) / FS
     ringing = io.PhysicalRecord(t, np.sin(30 * t)[:, None], np.column_stack(
         [np.exp(-60 * t), np.sin(50 * t)]), [0], source="ringing.npz")
-    warning = io.check_decayed(ringing)
+    warning = records.check_decayed(ringing)
     assert warning.startswith("the response accel[:, 1] has not decayed by the end of the record")
     assert warning.endswith("frequency-domain integration leaks") and "\n" not in warning
-    assert io.check_decayed(ringing, threshold=0.99) is None
+    assert records.check_decayed(ringing, threshold=0.99) is None
     with pytest.raises(OptionError, match="outside"):
-        io.check_decayed(ringing, threshold=0.0)
-    assert_array_equal(io.decay_ratio(np.zeros((N, 2)), t), [0.0, 0.0])
+        records.check_decayed(ringing, threshold=0.0)
+    assert_array_equal(records.decay_ratio(np.zeros((N, 2)), t), [0.0, 0.0])
 
 
 # ---------------------------------------------------------------------------- property tests
