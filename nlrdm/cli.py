@@ -7,15 +7,18 @@ reported on standard error in one line with a non-zero exit, never as a tracebac
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from nlrdm.errors import NlrdmError, OptionError
-from nlrdm.io import ModalRecord, check_decayed, guard_output, read_record, write_json
+from nlrdm.errors import NlrdmError, OptionError, RecordError
+from nlrdm.io import ModalRecord, guard_output, json_text, read_record, write_json
 from nlrdm.library import EFFECTS, LIBRARIES
+from nlrdm.records import check_decayed
+
+if TYPE_CHECKING:  # the command line imports the heavy modules only when a command needs them
+    from nlrdm.modal import ModalModel
 
 EXIT_USER_ERROR = 2
 
@@ -81,15 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _print(args: argparse.Namespace, payload: dict, text: str) -> None:
     """JSON alone on stdout with --json, else readable text."""
-    print(json.dumps(payload, indent=2, default=_jsonable) if args.json else text)
-
-
-def _jsonable(value: object) -> object:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not serialisable: {type(value).__name__}")
+    print(json_text(payload, "standard output") if args.json else text)
 
 
 def _modal(args: argparse.Namespace) -> int:
@@ -107,27 +102,44 @@ def _modal(args: argparse.Namespace) -> int:
 
 
 def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
-    """A modal record from the file, transforming a physical one with the modal model."""
-    from nlrdm.modal import ModalModel
-    from nlrdm.transform import to_modal
+    """A modal record from the file, transforming a physical one with the modal model.
 
-    record = read_record(path)
+    Warns on standard error if the modal response has not decayed by the end of the record.
+    """
+    record = _read_modal_record(path, modal_path, mode)
     warning = check_decayed(record)
     if warning:
         print(f"nlrdm: warning: {path}: {warning}", file=sys.stderr)
+    return record
+
+
+def _read_modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
+    from nlrdm.transform import to_modal
+
+    record = read_record(path)
     if isinstance(record, ModalRecord):
         if mode is None:
             return record
         if not 1 <= mode <= record.mass.shape[0]:
             raise OptionError(f"--mode {mode} is outside the record's modes 1..{record.mass.shape[0]}")
-        return ModalRecord(record.t, record.force, record.accel, record.mass, mode,
-                           record.disp, record.vel)
+        return dataclasses.replace(record, mode=mode)
     if modal_path is None:
         raise OptionError(f"{path} is a physical record: give the modal model with --modal")
     if mode is None:
         raise OptionError(f"{path} is a physical record: say which mode was appropriated with --mode")
-    model = ModalModel.load(modal_path)
+    model = _load_modal_model(modal_path)
     return to_modal(record, model.shapes, model.shapes_at_shakers, model.modal_mass, mode)
+
+
+def _load_modal_model(path: str) -> ModalModel:
+    from nlrdm.modal import ModalModel
+    from nlrdm.model import load_json
+
+    obj = load_json(path)
+    try:
+        return ModalModel.from_dict(obj)
+    except RecordError as error:
+        raise RecordError(f"{path}: {error}") from None
 
 
 def _identify(args: argparse.Namespace) -> int:
