@@ -12,6 +12,7 @@ returns the same :class:`Selection`, which is what makes the comparison fair.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -114,7 +115,8 @@ class RegressionProblem:
         ndarray, shape (n_forced + len(columns),)
             Forced coefficients first, then the candidates' in the order of ``columns``.
         """
-        return lstsq_scaled(self.design(columns, self.train), self.y[self.train])
+        names = (*self.forced_names, *(self.names[j] for j in columns))
+        return lstsq_scaled(self.design(columns, self.train), self.y[self.train], names)
 
     def score(self, columns: tuple[int, ...] | list[int], coefficients: np.ndarray,
               rows: np.ndarray | None = None) -> float:
@@ -123,27 +125,46 @@ class RegressionProblem:
         return nmse(self.y[rows], self.design(columns, rows) @ coefficients)
 
 
-def lstsq_scaled(design: np.ndarray, y: np.ndarray) -> np.ndarray:
+def lstsq_scaled(design: np.ndarray, y: np.ndarray,
+                 names: Sequence[str] | None = None) -> np.ndarray:
     """Least squares with columns scaled to unit norm first.
 
     Modal displacements are millimetres, so ``p^3`` is ~1e-8 beside ``v`` ~1e-1: scaling keeps
     the SVD's rank decision about the columns' shapes, not their units.
 
+    Parameters
+    ----------
+    design : ndarray, shape (N, n)
+        Regressors.
+    y : ndarray, shape (N,)
+        Target.
+    names : sequence of str, optional
+        Names of the n columns, for the error message (default: their indices).
+
     Raises
     ------
     IdentificationError
-        If the scaled design matrix is rank deficient.
+        If a column is identically zero or the scaled design matrix is rank deficient; the
+        message names the zero or collinear columns.
     """
+    labels = list(names) if names is not None else [f"column {j}" for j in range(design.shape[1])]
     norms = np.linalg.norm(design, axis=0)
     if np.any(norms == 0.0):
-        zero = np.flatnonzero(norms == 0.0)
-        raise IdentificationError(f"a regressor is identically zero (columns {zero})")
-    solution, _, rank, _ = np.linalg.lstsq(design / norms, y, rcond=None)
+        zero = [labels[j] for j in np.flatnonzero(norms == 0.0)]
+        raise IdentificationError(f"identically zero regressors: {', '.join(zero)}")
+    scaled = design / norms
+    solution, _, rank, _ = np.linalg.lstsq(scaled, y, rcond=None)
     if rank < design.shape[1]:
-        raise IdentificationError(
-            f"the regressors are collinear: rank {rank} of {design.shape[1]} columns"
-        )
+        collinear = [labels[j] for j in _collinear_columns(scaled, rank)]
+        raise IdentificationError(f"collinear regressors (rank {rank} of {design.shape[1]} "
+                                  f"columns): {', '.join(collinear)}")
     return solution / norms
+
+
+def _collinear_columns(scaled: np.ndarray, rank: int) -> np.ndarray:
+    """Columns that take part in a linear dependence: nonzero rows of the null space basis."""
+    null = np.linalg.svd(scaled, full_matrices=False)[2][rank:].T
+    return np.flatnonzero(np.linalg.norm(null, axis=1) > 1e-6)
 
 
 @dataclass(frozen=True)
