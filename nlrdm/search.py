@@ -163,8 +163,9 @@ def gram_problem(problem: RegressionProblem, pivot_tol: float = PIVOT_TOL) -> Gr
     train, valid = columns[problem.train], columns[problem.valid]
     norms = np.linalg.norm(train, axis=0)
     if np.any(norms == 0.0):
-        raise IdentificationError(f"identically zero columns on the training half: "
-                                  f"{np.flatnonzero(norms == 0.0).tolist()}")
+        labels = (*problem.forced_names, *problem.names, "the target")
+        zero = [labels[j] for j in np.flatnonzero(norms == 0.0)]
+        raise IdentificationError(f"identically zero on the training half: {', '.join(zero)}")
     gram_t = (train.T @ train) / np.outer(norms, norms)
     gram_v = (valid.T @ valid) / np.outer(norms, norms)
     for f, name in enumerate(problem.forced_names):
