@@ -254,10 +254,11 @@ def term_values(kind, state, power, param, start, p, v, out):  # pragma: no cove
         for i in range(start[j], start[j + 1]):
             code = kind[i]
             x = v[state[i]] if code in (1, 3, 4, 5) else p[state[i]]
-            if code <= 1:
-                value *= x ** power[i]
-            elif code <= 3:
-                value *= abs(x) ** power[i]
+            if code <= 3:
+                # a multiplication loop: numba's float ** int costs ~90 times more
+                y = x if code <= 1 else abs(x)
+                for _ in range(power[i]):
+                    value *= y
             elif code == 4:
                 value *= (x > 0.0) - (x < 0.0)
             elif code == 5:
