@@ -261,7 +261,7 @@ def estimate_modal_model(records: Sequence[TimeRecord], band_hz: tuple[float, fl
     band_hz : (float, float), optional
         Analysis band (Hz). Default: the excited band (:func:`default_band`).
     n_modes : int, optional
-        Keep the ``n_modes`` most persistent stable modes. Default: every persistent one.
+        Keep the ``n_modes`` lowest modes of the band. Default: every physical mode found.
     max_order : int
         Highest PolyMAX order of the stabilization diagram.
     nfft, window
@@ -285,7 +285,7 @@ def modal_model_from_frf(frf: FRF, shaker_sensor: np.ndarray,
     Candidate poles whose LSFD shapes are not real normal modes (realness below
     ``min_realness`` or a non-positive modal mass) are dropped as spurious, and so are heavily
     damped poles shadowing a lightly damped one (:func:`_shadowed`); the rest are refitted. With
-    ``n_modes`` the most persistent of the remaining candidates are kept.
+    ``n_modes`` the lowest ``n_modes`` of the remaining modes are kept.
     """
     band = default_band(frf) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
     if not 0 < band[0] < band[1]:
@@ -300,9 +300,7 @@ def modal_model_from_frf(frf: FRF, shaker_sensor: np.ndarray,
         if picked.pole.size < n_modes:
             raise IdentificationError(f"found {picked.pole.size} modes in {band} Hz, asked for "
                                       f"{n_modes}")
-        top = np.zeros(picked.pole.size, dtype=bool)
-        top[np.argsort(-picked.persistence, kind="stable")[:n_modes]] = True
-        picked = picked.keep(top)
+        picked = picked.keep(np.arange(picked.pole.size) < n_modes)   # ascending frequency
     if picked.pole.size == 0:
         raise IdentificationError(f"no real normal mode found in {band} Hz")
     res = lsfd(frf, picked.pole, band)

@@ -63,11 +63,10 @@ def test_three_shakers_six_dofs_unseen_structure():
     assert model.appropriation.shape == (3, 6)
 
 
-def test_n_modes_keeps_the_most_persistent_and_default_band_works(system):
+def test_n_modes_keeps_the_lowest_and_default_band_works(system):
     recs = burst_records(system, n_records=4, noise=0.02, seed=5)
     three = estimate_modal_model(recs, band_hz=(5.0, 100.0), n_modes=3)
-    assert three.freq_hz.size == 3
-    assert np.all(np.min(np.abs(three.freq_hz[:, None] / system.freq_hz - 1), axis=1) < 0.005)
+    np.testing.assert_allclose(three.freq_hz, system.freq_hz[:3], rtol=0.005)
     whole = estimate_modal_model(recs)
     np.testing.assert_allclose(whole.freq_hz, system.freq_hz, rtol=0.005)
 
