@@ -1,0 +1,486 @@
+"""The report's comparison section: every method on both rigs, every nonlinear mode, and sweeps.
+
+:func:`section` runs :mod:`study.harness` on the paper replica and the virtual wing rig (modes
+1-3, seeded), the sweeps of :mod:`study.sweep` around the replica's mode 1 (pysindy's own model,
+ten times slower than the rest, is left out of the sweeps), writes the figures (prefix
+``comparison_``) and returns the Markdown and the numbers for ``results.json``. The discussion is
+composed from the numbers of the run, not written in advance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.stats import rankdata  # noqa: E402
+
+from nlrdm.io import write_json  # noqa: E402
+from study.harness import METHOD_NAMES, NONLINEAR_MODES, RIGS, DatasetSpec, comparison_specs  # noqa: E402
+from study.sweep import SWEEPS, evaluate_specs, plot_sweep, run_sweeps  # noqa: E402
+
+SWEEP_METHODS = tuple(m for m in METHOD_NAMES if m != "pysindy_model")
+NOISE = 0.01
+TIE = 0.01
+"""Relative difference in median simulation NMSE under which two methods count as tied."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How much the comparison runs.
+
+    Parameters
+    ----------
+    seeds : tuple of int
+        Seeds of the comparison datasets (noise realisation and half split).
+    sweeps : tuple of (str, str, int)
+        Sweeps of :data:`study.sweep.SWEEPS` and the (rig, mode) of the base dataset each runs
+        around.
+    sweep_seeds : tuple of int
+        Seeds per sweep point.
+    quick : bool
+        The sweeps' reduced values.
+    """
+
+    seeds: tuple[int, ...]
+    sweeps: tuple[tuple[str, str, int], ...]
+    sweep_seeds: tuple[int, ...]
+    quick: bool
+
+    @classmethod
+    def make(cls, quick: bool) -> Plan:
+        """The quick (CI) or full plan."""
+        if quick:
+            return cls(seeds=(0,), sweeps=(("noise", "replica", 1),), sweep_seeds=(0, 1),
+                       quick=True)
+        # the library sweep also on the wing's mode 2, whose pylons' quadratic stiffness is
+        # outside Eq. 14's library: the only place where a larger library can help
+        sweeps = tuple((name, "replica", 1) for name in SWEEPS) + (("library", "wing", 2),)
+        return cls(seeds=tuple(range(10)), sweeps=sweeps, sweep_seeds=tuple(range(10)),
+                   quick=False)
+
+
+def sweep_label(name: str, rig: str, mode: int) -> str:
+    """Key of a sweep in the results, ``"noise@replica/mode1"``."""
+    return f"{name}@{rig}/mode{mode}"
+
+
+def run(plan: Plan, jobs: int = -1, progress: bool = False) -> tuple[list[dict], list[dict]]:
+    """Rows of the comparison datasets and of the sweeps (each dataset evaluated once)."""
+    specs = comparison_specs(plan.seeds, noise=NOISE)
+    done = evaluate_specs(specs, METHOD_NAMES, jobs=jobs, progress=progress)
+    rows = [row for spec in specs for row in done[spec]]
+    sweep_rows = []
+    for name, rig, mode in plan.sweeps:
+        base = DatasetSpec(rig=rig, mode=mode, noise=NOISE)
+        sweep_rows += [{**row, "sweep_label": sweep_label(name, rig, mode)}
+                       for row in run_sweeps(base, (name,), plan.sweep_seeds, SWEEP_METHODS,
+                                             quick=plan.quick, jobs=jobs, progress=progress,
+                                             known=done)]
+    return rows, sweep_rows
+
+
+def section(out_dir: Path, quick: bool) -> tuple[str, dict]:
+    """Run the comparison, write its figures into ``out_dir``, return (Markdown, results).
+
+    ``results`` is ``{"methods": {name: aggregated scores}, "ranking": [...], "datasets": {...},
+    "sweeps": {...}, "rules": {...}}``; every comparison row is written to
+    ``comparison_points.json`` beside the figures.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    plan = Plan.make(quick)
+    rows, sweep_rows = run(plan)
+    write_json(out_dir / "comparison_points.json", {"comparison": rows, "sweeps": sweep_rows})
+    results = summarize(rows, sweep_rows, plan)
+    figures = write_figures(rows, sweep_rows, plan, out_dir)
+    return markdown(results, figures, plan), results
+
+
+# --- numbers ----------------------------------------------------------------------------------
+
+
+def aggregate(rows: Sequence[dict]) -> dict:
+    """Scores of one method over datasets: medians, means, shares (JSON-ready, no NaN or inf).
+
+    The median simulation NMSE counts an unstable or failed model as infinitely bad; it is
+    ``None`` when that median is infinite.
+    """
+    ok = [r for r in rows if r["error"] is None]
+    simulation = [r["nmse_simulation"] if r["stable"] else np.inf for r in ok]
+    simulation += [np.inf] * (len(rows) - len(ok))
+    return {
+        "datasets": len(rows),
+        "failed": len(rows) - len(ok),
+        "nmse_equation_median": _median([r["nmse_equation"] for r in ok]),
+        "nmse_simulation_median": _median(simulation),
+        "stable_share": _mean([float(r["stable"]) for r in rows]),
+        "precision_mean": _mean([r["precision"] for r in ok]),
+        "recall_mean": _mean([r["recall"] for r in ok]),
+        "exact_recovery_share": _mean([float(r["precision"] == 1.0 and r["recall"] == 1.0)
+                                       for r in ok]),
+        "coef_error_direct_median": _median([r["coef_error_direct"] for r in ok
+                                             if r["coef_error_direct"] is not None]),
+        "coef_error_linear_median": _median([r["coef_error_linear"] for r in ok]),
+        "terms_median": _median([len(r["terms"]) for r in ok]),
+        "seconds_median": _median([r["seconds"] for r in rows]),
+        "seconds_total": float(sum(r["seconds"] for r in rows)),
+    }
+
+
+def _median(values: Sequence[float]) -> float | None:
+    if not values:
+        return None
+    value = float(np.median(values))
+    return value if np.isfinite(value) else None
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return float(np.mean(values)) if values else None
+
+
+def _by(rows: Sequence[dict], method: str) -> list[dict]:
+    return [r for r in rows if r["method"] == method]
+
+
+def _simulation_key(row: dict) -> float:
+    return row["nmse_simulation"] if row["stable"] and row["error"] is None else np.inf
+
+
+def ranking(rows: Sequence[dict], methods: Sequence[str]) -> list[dict]:
+    """Methods by mean rank of simulation NMSE over datasets (unstable last, ties averaged)."""
+    datasets = list(dict.fromkeys(r["dataset"] for r in rows))
+    ranks = {m: [] for m in methods}
+    for name in datasets:
+        scores = {r["method"]: _simulation_key(r) for r in rows if r["dataset"] == name}
+        values = rankdata([scores[m] for m in methods])
+        for m, value in zip(methods, values):
+            ranks[m].append(float(value))
+    order = sorted(methods, key=lambda m: np.mean(ranks[m]))
+    return [{"method": m, "mean_rank": float(np.mean(ranks[m]))} for m in order]
+
+
+def agreement(rows: Sequence[dict], method: str, reference: str = "exhaustive") -> float:
+    """Share of datasets where ``method`` selected exactly the terms ``reference`` selected."""
+    chosen = {r["dataset"]: set(r["terms"]) for r in _by(rows, reference)}
+    mine = _by(rows, method)
+    return float(np.mean([set(r["terms"]) == chosen[r["dataset"]] for r in mine]))
+
+
+def summarize(rows: Sequence[dict], sweep_rows: Sequence[dict], plan: Plan) -> dict:
+    """``results.json`` content of the comparison (methods and groups present in ``rows``)."""
+    present = [m for m in METHOD_NAMES if _by(rows, m)]
+    groups = {}
+    for rig in RIGS:
+        for mode in NONLINEAR_MODES:
+            sub = [r for r in rows if r["settings"]["rig"] == rig and r["settings"]["mode"] == mode]
+            if not sub:
+                continue
+            groups[f"{rig}/mode{mode}"] = {
+                "methods": {m: aggregate(_by(sub, m)) for m in present},
+                "max_correlation_median": _median([r["max_correlation"] for r in sub
+                                                   if r["max_correlation"] is not None]),
+                "relevant": sorted({t for r in sub for t in r["relevant"]}),
+                "relevant_outside_library": sorted({t for r in sub
+                                                    for t in r["relevant_outside_library"]}),
+            }
+    sweeps = {}
+    for name, rig, mode in plan.sweeps:
+        label = sweep_label(name, rig, mode)
+        sub = [r for r in sweep_rows if r["sweep_label"] == label]
+        values = list(dict.fromkeys(r["value"] for r in sub))
+        sweeps[label] = {"parameter": SWEEPS[name].key, "values": values,
+                        "points": {str(v): {m: aggregate([r for r in _by(sub, m)
+                                                          if r["value"] == v])
+                                            for m in present if m in SWEEP_METHODS}
+                                   for v in values}}
+    methods = {m: {**aggregate(_by(rows, m)),
+                   "same_terms_as_exhaustive": agreement(rows, m)} for m in present}
+    return {"methods": methods, "ranking": ranking(rows, present), "datasets": groups,
+            "sweeps": sweeps,
+            "rules": {"seeds": list(plan.seeds), "sweep_seeds": list(plan.sweep_seeds),
+                      "noise": NOISE, "library": "cubic (Eq. 14)",
+                      "ranking": "mean over datasets of the rank of validation simulation NMSE "
+                                 "(unstable last, ties averaged)",
+                      "relevant_term": "RMS of A_true*term over the fitted samples above the "
+                                       "noise RMS of the target"}}
+
+
+# --- figures ----------------------------------------------------------------------------------
+
+
+def write_figures(rows: Sequence[dict], sweep_rows: Sequence[dict], plan: Plan,
+                  out_dir: Path) -> list[tuple[str, str]]:
+    """Overview and sweep figures; returns (file name, caption) pairs."""
+    figures = [("comparison_overview.png", plot_overview(rows, out_dir / "comparison_overview.png"))]
+    for name, rig, mode in plan.sweeps:
+        label = sweep_label(name, rig, mode)
+        path = out_dir / f"comparison_sweep_{name}_{rig}{mode}.png"
+        plot_sweep([r for r in sweep_rows if r["sweep_label"] == label], SWEEPS[name], path,
+                   SWEEP_METHODS)
+        figures.append((path.name, f"Sweep of the {SWEEPS[name].label} on the {rig}'s mode {mode}"
+                                   f" ({len(plan.sweep_seeds)} seeds per point): median and "
+                                   "interquartile band over seeds."))
+    return figures
+
+
+def plot_overview(rows: Sequence[dict], path: Path) -> str:
+    """Simulation NMSE of every method on each rig and mode (one dot per seed, median bar)."""
+    figure, axes = plt.subplots(len(RIGS), len(NONLINEAR_MODES), figsize=(14, 7.5),
+                                constrained_layout=True, sharey=True)
+    finite = [r["nmse_simulation"] for r in rows if _simulation_key(r) < np.inf]
+    top = 10.0 * max(finite) if finite else 1.0
+    for i, rig in enumerate(RIGS):
+        for j, mode in enumerate(NONLINEAR_MODES):
+            ax = axes[i, j]
+            for k, method in enumerate(METHOD_NAMES):
+                sub = [r for r in rows if r["method"] == method and r["settings"]["rig"] == rig
+                       and r["settings"]["mode"] == mode]
+                values = np.array([_simulation_key(r) for r in sub])
+                stable = np.isfinite(values)
+                ax.scatter(np.full(stable.sum(), k), np.maximum(values[stable], 1e-6), s=12,
+                           alpha=0.6, color=f"C{k}")
+                ax.scatter(np.full((~stable).sum(), k), np.full((~stable).sum(), top), marker="x",
+                           color="k", s=30)
+                if stable.any():
+                    ax.hlines(np.median(values), k - 0.3, k + 0.3, color=f"C{k}", lw=2)
+            ax.set_yscale("log")
+            ax.set_title(f"{rig}, mode {mode}")
+            ax.set_xticks(range(len(METHOD_NAMES)), METHOD_NAMES, rotation=45, ha="right",
+                          fontsize=8)
+            ax.grid(True, axis="y", alpha=0.3)
+        axes[i, 0].set_ylabel("simulation NMSE (%)")
+    figure.suptitle("Validation simulation NMSE per method (dots: seeds; bar: median; "
+                    "x at the top: unstable)")
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return ("Validation simulation NMSE of every method on both rigs and the three nonlinear "
+            "modes; crosses at the top mark models that diverged in simulation.")
+
+
+# --- text -------------------------------------------------------------------------------------
+
+
+def _pct(value: float | None) -> str:
+    return "unstable" if value is None else f"{value:.3g} %"
+
+
+def _num(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def markdown(results: dict, figures: Sequence[tuple[str, str]], plan: Plan) -> str:
+    """The Markdown of the section, from the numbers in ``results``."""
+    n = results["methods"]["exhaustive"]["datasets"]
+    lines = [
+        "## Structure selection compared: exhaustive search, SINDy, forward, backward, orthogonal",
+        "",
+        f"Every method got the same regression problem on {n} appropriated-burst datasets: the paper "
+        f"replica (Eq. 15 simulated in modal space) and the virtual wing rig (FE beam with the "
+        f"Eq. 11-12 pylons), modes 1-3, {len(plan.seeds)} seed(s) each, {NOISE:.0%} noise on every "
+        "channel, Eq. 14's ten cubic candidates, `c` and `k` always in, one seeded random half "
+        "split per dataset (a hash of the problem's arrays is recorded per method and is the same "
+        "for all). Each baseline proposes its path of models on the training half and the model is "
+        "chosen on it by the exhaustive search's tolerance rule on the validation half; "
+        "`pysindy_model` is pysindy's own `SINDy` on the modal states with the modal force as "
+        "control input and its own differentiation. A true term is *relevant* when the RMS of its "
+        "true contribution over the fitted samples exceeds the noise RMS of the target; precision "
+        "and recall are over relevant terms in the library; coefficient errors are relative, of "
+        "`c`, `k` and the direct nonlinear terms. The ranking is the mean rank of the validation "
+        "simulation NMSE over datasets (unstable models last).",
+        "",
+        _ranking_table(results),
+        "",
+        _dataset_table(results),
+        "",
+    ]
+    for name, caption in figures:
+        lines += [f"![{caption}]({name})", "", f"*{caption}*", ""]
+    lines += ["### Discussion", ""] + [f"- {s}" for s in discussion(results)] + [""]
+    return "\n".join(lines)
+
+
+def _ranking_table(results: dict) -> str:
+    head = ("| rank | method | mean rank | median equation NMSE | median simulation NMSE | "
+            "stable | precision | recall | exact | direct coef. error | c, k error | "
+            "same terms as exhaustive | median s |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for place, entry in enumerate(results["ranking"], start=1):
+        a = results["methods"][entry["method"]]
+        lines.append(
+            f"| {place} | {entry['method']} | {entry['mean_rank']:.2f} | "
+            f"{_pct(a['nmse_equation_median'])} | {_pct(a['nmse_simulation_median'])} | "
+            f"{_num(a['stable_share'])} | {_num(a['precision_mean'])} | {_num(a['recall_mean'])} | "
+            f"{_num(a['exact_recovery_share'])} | {_num(a['coef_error_direct_median'], 3)} | "
+            f"{_num(a['coef_error_linear_median'], 3)} | {_num(a['same_terms_as_exhaustive'])} | "
+            f"{_num(a['seconds_median'], 3)} |")
+    return "\n".join(lines)
+
+
+def _dataset_table(results: dict) -> str:
+    methods = list(results["methods"])
+    lines = ["Median validation simulation NMSE (mean recall) per rig and mode:", "",
+             "| dataset | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
+    for name, group in results["datasets"].items():
+        cells = [f"{_pct(group['methods'][m]['nmse_simulation_median'])} "
+                 f"({_num(group['methods'][m]['recall_mean'])})" for m in methods]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def discussion(results: dict) -> list[str]:
+    """Sentences on who wins where, by how much and why, from the numbers."""
+    return (_overall(results) + _per_dataset(results) + _library_and_correlation(results)
+            + _sweep_sentences(results) + _time(results))
+
+
+def _overall(results: dict) -> list[str]:
+    ranking = results["ranking"]
+    methods = results["methods"]
+    best_rank = ranking[0]["mean_rank"]
+    leaders = [e["method"] for e in ranking if e["mean_rank"] <= best_rank + 1e-9]
+    worst = ranking[-1]["method"]
+    place = [e["method"] for e in ranking].index("exhaustive") + 1
+    medians = ", ".join(f"{m} {_pct(methods[m]['nmse_simulation_median'])}"
+                        for m in dict.fromkeys(leaders + ["exhaustive", worst]))
+    same = sorted(((m, a["same_terms_as_exhaustive"]) for m, a in methods.items()
+                   if m != "exhaustive"), key=lambda x: -x[1])
+    agree = ", ".join(f"{m} {100 * s:.0f} %" for m, s in same)
+    return [
+        f"Overall, the best mean rank in simulation error is {best_rank:.2f} "
+        f"({', '.join(leaders)}{', tied' if len(leaders) > 1 else ''}) and the worst "
+        f"{ranking[-1]['mean_rank']:.2f} ({worst}); the exhaustive search places {place} of "
+        f"{len(ranking)}. Median simulation NMSE: {medians}.",
+        f"How often each method chose exactly the exhaustive search's terms: {agree}. Where they "
+        "agree the scores are identical (same refit on the same half), so the differences in the "
+        "tables come from the remaining datasets only.",
+    ]
+
+
+def _per_dataset(results: dict) -> list[str]:
+    sentences = []
+    for name, group in results["datasets"].items():
+        scores = {m: a["nmse_simulation_median"] for m, a in group["methods"].items()}
+        stable = {m: s for m, s in scores.items() if s is not None}
+        if not stable:
+            sentences.append(f"{name}: every method's median model diverged in simulation.")
+            continue
+        best = min(stable, key=stable.get)
+        tied = [m for m, s in stable.items() if s <= stable[best] * (1 + TIE)]
+        worst = max(scores, key=lambda m: np.inf if scores[m] is None else scores[m])
+        recall = {m: a["recall_mean"] for m, a in group["methods"].items()}
+        text = (f"{name}: lowest median simulation NMSE {_pct(stable[best])} "
+                f"({', '.join(tied)}{' tied' if len(tied) > 1 else ''}); worst {worst} "
+                f"({_pct(scores[worst])}")
+        if scores[worst] is not None and stable[best] > 0:
+            text += f", {scores[worst] / stable[best]:.3g} times the best"
+        text += (f"). Mean recall ranges from {min(v for v in recall.values() if v is not None):.2f}"
+                 f" to {max(v for v in recall.values() if v is not None):.2f}; exhaustive "
+                 f"{_num(recall['exhaustive'])}.")
+        sentences.append(text)
+    return sentences
+
+
+def _library_and_correlation(results: dict) -> list[str]:
+    sentences = []
+    outside = {n: g["relevant_outside_library"] for n, g in results["datasets"].items()
+               if g["relevant_outside_library"]}
+    if outside:
+        listing = "; ".join(f"{n}: {', '.join(t)}" for n, t in outside.items())
+        sentences.append(
+            "Relevant true terms outside Eq. 14's cubic library (the pylons' quadratic stiffness "
+            f"projected on the modes) on {listing}. No selection method can pick them; the cubic "
+            "cross terms that correlate with them absorb their contribution, which is why precision "
+            "is low there for every method and why the equation error stays above the noise.")
+    groups = results["datasets"]
+    correlated = max(groups, key=lambda n: groups[n]["max_correlation_median"] or 0.0)
+    loose = min(groups, key=lambda n: groups[n]["max_correlation_median"] or 0.0)
+    precision = {n: np.mean([a["precision_mean"] for a in g["methods"].values()
+                             if a["precision_mean"] is not None]) for n, g in groups.items()}
+    text = (f"Correlated candidates: the largest correlation between two candidate columns is "
+            f"highest on {correlated} (median {groups[correlated]['max_correlation_median']:.3f}; "
+            f"mean precision over methods {precision[correlated]:.2f}) and lowest on {loose} "
+            f"({groups[loose]['max_correlation_median']:.3f}; precision {precision[loose]:.2f}). ")
+    sentences.append(text + _correlated_verdict(groups[correlated]["methods"]))
+    return sentences
+
+
+def _correlated_verdict(methods: dict) -> str:
+    """Which methods recovered fewer relevant terms than the exhaustive search on a group."""
+    reference = methods["exhaustive"]
+    worse = [m for m, a in methods.items() if m != "exhaustive" and a["recall_mean"] is not None
+             and reference["recall_mean"] is not None
+             and (a["recall_mean"] < reference["recall_mean"] - 1e-9
+                  or (a["precision_mean"] or 0.0) < (reference["precision_mean"] or 0.0) - 1e-9)]
+    better = [m for m, a in methods.items() if m != "exhaustive" and a["recall_mean"] is not None
+              and reference["recall_mean"] is not None
+              and a["recall_mean"] > reference["recall_mean"] + 1e-9]
+    if not worse and not better:
+        return "There every path method found the exhaustive search's recovery: correlation alone " \
+               "did not separate the methods."
+    text = ""
+    if worse:
+        text += (f"There {', '.join(worse)} recovered less than the exhaustive search (lower "
+                 "precision or recall): with nearly collinear monomials a path commits to a "
+                 "substitute term early, while the exhaustive search compares the substitutes "
+                 "directly on the validation half. ")
+    if better:
+        text += (f"{', '.join(better)} had a higher recall than the exhaustive search there: the "
+                 "best-validating subset of a nearly collinear library need not contain every "
+                 "relevant term.")
+    return text.strip()
+
+
+def _sweep_sentences(results: dict) -> list[str]:
+    sentences = []
+    for name, sweep in results["sweeps"].items():
+        values = sweep["values"]
+        parts = []
+        for value in (values[0], values[-1]):
+            point = sweep["points"][str(value)]
+            recall = {m: a["recall_mean"] for m, a in point.items() if a["recall_mean"] is not None}
+            sim = {m: a["nmse_simulation_median"] for m, a in point.items()}
+            stable = {m: s for m, s in sim.items() if s is not None}
+            if not recall:
+                parts.append(f"at {value} no method could be run ({_first_error(point)})")
+                continue
+            top, bottom = max(recall.values()), min(recall.values())
+            if top - bottom < 1e-9:
+                part = f"at {value} every method's mean recall is {top:.2f}"
+            else:
+                best_recall = [m for m, r in recall.items() if r >= top - 1e-9]
+                part = (f"at {value} the best mean recall is {top:.2f} ({', '.join(best_recall)}),"
+                        f" the lowest {bottom:.2f} ({min(recall, key=recall.get)})")
+            if stable:
+                low = min(stable.values())
+                best = [m for m, v in stable.items() if v <= low * (1 + TIE)]
+                part += (f", the lowest median simulation NMSE {_pct(low)} ({', '.join(best)}"
+                         f"{' tied' if len(best) > 1 else ''})")
+            unstable = [m for m, a in point.items() if (a["stable_share"] or 0.0) < 1.0]
+            if unstable:
+                part += f"; not always stable: {', '.join(unstable)}"
+            parts.append(part)
+        sentences.append(f"Sweep '{name}' ({sweep['parameter']}): " + "; ".join(parts) + ".")
+    return sentences
+
+
+def _first_error(point: dict) -> str:
+    return "dataset generation failed" if any(a["failed"] for a in point.values()) else "no data"
+
+
+def _time(results: dict) -> list[str]:
+    seconds = {m: a["seconds_median"] for m, a in results["methods"].items()}
+    fastest = min(seconds, key=seconds.get)
+    slowest = max(seconds, key=seconds.get)
+    others = float(np.median([s for m, s in seconds.items() if m != "exhaustive"]))
+    verdict = ("no more than" if seconds["exhaustive"] <= others else
+               f"{seconds['exhaustive'] / others:.1f} times")
+    return [f"Time per dataset (median): exhaustive {seconds['exhaustive']:.3f} s for all 2^10 "
+            f"subsets, fastest {fastest} {seconds[fastest]:.3f} s, slowest {slowest} "
+            f"{seconds[slowest]:.3f} s; the exact search costs {verdict} the median heuristic "
+            f"({others:.3f} s) on Eq. 14's library."]

@@ -1,0 +1,79 @@
+"""The comparison section: aggregation rules, ranking, and same seeds -> same numbers and text."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from study import comparison
+from study.comparison import Plan, aggregate, agreement, markdown, ranking, summarize
+from study.harness import DatasetSpec
+from study.sweep import evaluate_specs, run_sweeps
+
+
+def _row(method, dataset, sim, stable=True, terms=("p1^3",), recall=1.0, seconds=0.1):
+    return {"method": method, "dataset": dataset, "nmse_simulation": sim if stable else None,
+            "stable": stable, "error": None, "nmse_equation": 0.1, "precision": 1.0,
+            "recall": recall, "coef_error_direct": 0.01, "coef_error_linear": 0.001,
+            "terms": terms, "seconds": seconds, "max_correlation": 0.9, "relevant": ["p1^3"],
+            "relevant_outside_library": [], "settings": {"rig": "replica", "mode": 1, "seed": 0}}
+
+
+def test_aggregate_counts_unstable_models_as_worst_in_the_median():
+    rows = [_row("a", "d1", 1.0), _row("a", "d2", 3.0), _row("a", "d3", None, stable=False)]
+    result = aggregate(rows)
+    assert result["nmse_simulation_median"] == 3.0      # median of (1, 3, inf)
+    assert result["stable_share"] == pytest.approx(2 / 3)
+    rows.append(_row("a", "d4", None, stable=False))
+    assert aggregate(rows)["nmse_simulation_median"] is None   # median of (1, 3, inf, inf)
+    json.dumps(aggregate(rows), allow_nan=False)
+
+
+def test_ranking_is_mean_rank_of_simulation_error_with_ties_averaged():
+    rows = [_row("a", "d1", 1.0), _row("b", "d1", 1.0), _row("c", "d1", None, stable=False),
+            _row("a", "d2", 2.0), _row("b", "d2", 1.0), _row("c", "d2", 3.0)]
+    result = {e["method"]: e["mean_rank"] for e in ranking(rows, ("a", "b", "c"))}
+    # d1: a, b tied (1.5 each), c unstable (3); d2: b 1, a 2, c 3
+    assert result == {"a": pytest.approx(1.75), "b": pytest.approx(1.25), "c": pytest.approx(3.0)}
+    assert [e["method"] for e in ranking(rows, ("a", "b", "c"))] == ["b", "a", "c"]
+
+
+def test_agreement_is_the_share_of_identical_term_sets():
+    rows = [_row("exhaustive", "d1", 1.0), _row("exhaustive", "d2", 1.0),
+            _row("x", "d1", 1.0), _row("x", "d2", 1.0, terms=("p1^3", "p2^3"))]
+    assert agreement(rows, "x") == 0.5
+
+
+def test_same_seeds_give_same_numbers_and_same_text(tmp_path):
+    plan = Plan(seeds=(0,), sweeps=(("noise", "replica", 1),), sweep_seeds=(0, 1), quick=True)
+    methods = ("exhaustive", "forward", "orthogonal")
+    specs = [DatasetSpec(rig="replica", mode=m, decay=1.0) for m in (1, 2)]
+
+    def once():
+        done = evaluate_specs(specs, methods, jobs=1, progress=False)
+        rows = [r for s in specs for r in done[s]]
+        sweeps = [{**r, "sweep_label": "noise@replica/mode1"}
+                  for r in run_sweeps(DatasetSpec(rig="replica", mode=1, decay=1.0), ("noise",),
+                                      (0, 1), methods, quick=True, jobs=1, progress=False,
+                                      known=done)]
+        return rows, sweeps
+
+    (rows1, sweeps1), (rows2, sweeps2) = once(), once()
+
+    def strip(result):
+        text = json.dumps(result, sort_keys=True)
+        return json.loads(text, object_hook=lambda d: {k: v for k, v in d.items()
+                                                       if not k.startswith("seconds")})
+
+    results1, results2 = summarize(rows1, sweeps1, plan), summarize(rows2, sweeps2, plan)
+    assert strip(results1) == strip(results2)
+    assert set(results1["methods"]) == set(methods)
+    text = markdown(results1, [("comparison_overview.png", "caption")], plan)
+    assert "| rank | method |" in text and "### Discussion" in text
+    assert results1["methods"]["exhaustive"]["same_terms_as_exhaustive"] == 1.0
+    # the discussion quotes the numbers of the run
+    best = results1["ranking"][0]
+    assert f"{best['mean_rank']:.2f}" in text
+    comparison.plot_overview(rows1, tmp_path / "o.png")
+    assert (tmp_path / "o.png").stat().st_size > 1000
