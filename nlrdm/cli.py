@@ -12,13 +12,15 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from nlrdm.errors import NlrdmError, OptionError, RecordError
+from nlrdm.errors import IdentificationError, NlrdmError, OptionError, RecordError
 from nlrdm.io import ModalRecord, guard_output, json_text, read_record, write_json
 from nlrdm.library import EFFECTS, LIBRARIES
-from nlrdm.records import check_decayed
+from nlrdm.records import check_band, check_decayed
 
 if TYPE_CHECKING:  # the command line imports the heavy modules only when a command needs them
+    from nlrdm.identify import Identification
     from nlrdm.modal import ModalModel
+    from nlrdm.regression import RegressionProblem
 
 EXIT_USER_ERROR = 2
 
@@ -101,19 +103,15 @@ def _modal(args: argparse.Namespace) -> int:
     return 0
 
 
-def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
-    """A modal record from the file, transforming a physical one with the modal model.
-
-    Warns on standard error if the modal response has not decayed by the end of the record.
-    """
-    record = _read_modal_record(path, modal_path, mode)
+def _warn_if_ringing(path: str, record: ModalRecord) -> None:
+    """A warning on standard error if the modal response has not decayed by the record's end."""
     warning = check_decayed(record)
     if warning:
         print(f"nlrdm: warning: {path}: {warning}", file=sys.stderr)
-    return record
 
 
-def _read_modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
+def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
+    """A modal record from the file, transforming a physical one with the modal model."""
     from nlrdm.transform import to_modal
 
     record = read_record(path)
@@ -121,7 +119,7 @@ def _read_modal_record(path: str, modal_path: str | None, mode: int | None) -> M
         if mode is None:
             return record
         if not 1 <= mode <= record.mass.shape[0]:
-            raise OptionError(f"--mode {mode} is outside the record's modes 1..{record.mass.shape[0]}")
+            raise OptionError(f"mode {mode} is outside the record's modes 1..{record.mass.shape[0]}")
         return dataclasses.replace(record, mode=mode)
     if modal_path is None:
         raise OptionError(f"{path} is a physical record: give the modal model with --modal")
@@ -143,24 +141,48 @@ def _load_modal_model(path: str) -> ModalModel:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from nlrdm.identify import identify
+    from nlrdm.identify import default_band, identify
 
     inputs = [args.record] + ([args.modal] if args.modal else [])
     if args.out:
         guard_output(args.out, inputs)
     record = _modal_record(args.record, args.modal, args.mode)
+    band = tuple(args.band) if args.band else default_band(record)
+    check_band(record, band)
+    _check_modes(args.modes, record)
+    _warn_if_ringing(args.record, record)
     result = identify(record, library=args.library, add=args.add, modes=args.modes,
-                      seed=args.seed, band_hz=tuple(args.band) if args.band else None)
-    payload = result.equation.to_dict()
-    payload["search"] = {
-        "best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
-                          for b in result.search.best_per_size],
-        "subsets": result.search.subsets, "seconds": result.search.seconds,
-        "rule": result.search.rule}
+                      seed=args.seed, band_hz=band)
+    _check_library(result.problem)
+    payload = _identification_payload(result)
     if args.out:
         write_json(args.out, payload)
     _print(args, payload, result.equation.text() + "\n" + _scores(result.equation.validation))
     return 0
+
+
+def _identification_payload(result: Identification) -> dict:
+    """The identified equation's JSON (DESIGN.md) and the search's best model per size."""
+    search = result.search
+    return {**result.equation.to_dict(),
+            "search": {"best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
+                                         for b in search.best_per_size],
+                       "subsets": search.subsets, "seconds": search.seconds, "rule": search.rule}}
+
+
+def _check_modes(modes: Sequence[int] | None, record: ModalRecord) -> None:
+    n_modes = record.mass.shape[0]
+    outside = [m for m in modes or () if not 1 <= m <= n_modes]
+    if outside:
+        raise OptionError(f"--modes {outside[0]} is outside the record's modes 1..{n_modes}")
+
+
+def _check_library(problem: RegressionProblem) -> None:
+    """Refuse a library whose terms are collinear on the data (the search would skip them)."""
+    try:
+        problem.fit(tuple(range(problem.n_candidates)))
+    except IdentificationError as error:
+        raise IdentificationError(f"the candidate library is rank deficient: {error}") from None
 
 
 def _scores(validation: dict) -> str:
@@ -175,8 +197,13 @@ def _diagnose(args: argparse.Namespace) -> int:
     inputs = [args.record, args.model] + ([args.modal] if args.modal else [])
     if args.plots:
         guard_output(args.plots, inputs)
-    equation = ModalEquation.from_dict(load_json(args.model))
+    obj = load_json(args.model)
+    try:
+        equation = ModalEquation.from_dict(obj)
+    except RecordError as error:
+        raise RecordError(f"{args.model}: {error}") from None
     record = _modal_record(args.record, args.modal, equation.mode)
+    _warn_if_ringing(args.record, record)
     seed = args.seed if args.seed is not None else int(equation.extra.get("seed", 0))
     report = diagnose(record, equation, seed=seed, plots=args.plots)
     _print(args, report.to_dict(), report.summary())

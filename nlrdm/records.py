@@ -25,6 +25,9 @@ to the step, on top of 1e-5 of the stamp (six significant digits, as UFF's E13.5
 is within this but not strictly uniform is replaced by the grid."""
 TAIL_FRACTION = 0.05
 """Fraction of the record's duration over which the decay of the response is judged."""
+MIN_BAND_CYCLES = 10.0
+"""Fewest periods of the integration band's lower edge a record must last: fewer, and the
+frequency-domain integration has under ten spectral lines below the band to cut away."""
 
 PHYSICAL_KEYS = ("t", "force", "accel", "shaker_sensor")
 MODAL_KEYS = ("t", "force", "accel", "mass", "mode")
@@ -329,3 +332,31 @@ def check_decayed(record: PhysicalRecord | ModalRecord, threshold: float = 0.01)
     return (f"the response accel[:, {worst}] has not decayed by the end of the record (RMS of "
             f"the last {100 * TAIL_FRACTION:g} % is {100 * ratio[worst]:.2g} % of its peak RMS, "
             f"limit {100 * threshold:g} %): frequency-domain integration leaks")
+
+
+def check_band(record: PhysicalRecord | ModalRecord, band_hz: tuple[float, float]) -> None:
+    """Check that a frequency band fits the record: under Nyquist, and long enough to resolve.
+
+    Parameters
+    ----------
+    record : PhysicalRecord or ModalRecord
+    band_hz : (float, float)
+        Integration band (Hz), low edge first.
+
+    Raises
+    ------
+    OptionError
+        If the band is not ``0 < low < high <= Nyquist``.
+    RecordError
+        If the record lasts fewer than MIN_BAND_CYCLES periods of the band's low edge.
+    """
+    low, high = (float(edge) for edge in band_hz)
+    nyquist = 0.5 / record.dt
+    if not 0.0 < low < high <= nyquist:
+        raise OptionError(f"{record.source}: band {low:.6g}-{high:.6g} Hz must satisfy 0 < low < "
+                          f"high <= {nyquist:.6g} Hz (Nyquist)")
+    duration = record.t[-1] - record.t[0] + record.dt
+    if duration * low < MIN_BAND_CYCLES:
+        raise RecordError(f"{record.source}: {duration:.6g} s is too short for the band from "
+                          f"{low:.6g} Hz: at least {MIN_BAND_CYCLES / low:.6g} s "
+                          f"({MIN_BAND_CYCLES:g} periods) needed")
