@@ -1,12 +1,19 @@
 """The command line as a user runs it: JSON on stdout, one-line errors, nothing half-written."""
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from nlrdm.cli import main
-from nlrdm.io import write_modal
+from nlrdm.io import ModalRecord, write_modal
+from nlrdm.library import encode, parse_term
+from nlrdm.signals import burst_sine
+from nlrdm.simulate import simulate_modal
 from tests.test_identify import _record
 
 
@@ -60,3 +67,71 @@ def test_user_mistakes_give_one_line_and_exit_2(argv, message, modal_record, cap
     assert len(lines) == 1 and lines[0].startswith("nlrdm: error:")
     assert message in lines[0].lower()
     assert modal_record.read_bytes() == before
+
+
+def _unstable_record():
+    """Softening cubic mode (k p - 0.3 k p^3 / m^2) whose velocities were recorded with the wrong
+    sign: the data fit exactly with a negative damping, whose simulation grows out of the
+    softening well and runs away."""
+    fs, omega, mass = 256.0, 2 * np.pi * 5.0, 1.0
+    k, c = mass * omega**2, 2 * 0.03 * omega * mass
+    t = np.arange(0.0, 12.0, 1 / fs)
+    force = burst_sine(t, 5.0, 20.0, 1.0, 3.0, 3.5)[:, None]
+    response = simulate_modal([mass], [c], [k], encode([parse_term("p1^3")]),
+                              np.array([[-0.3 * k]]), force, 1 / fs, substeps=8)
+    return ModalRecord(t=t, force=force, accel=response.a, mass=np.array([mass]), mode=1,
+                       disp=response.p, vel=-response.v)
+
+
+def _finite_numbers(value):
+    """Every number in a parsed JSON value, walking dicts and lists."""
+    if isinstance(value, dict):
+        return [x for item in value.values() for x in _finite_numbers(item)]
+    if isinstance(value, list):
+        return [x for item in value for x in _finite_numbers(item)]
+    return [value] if isinstance(value, int | float) and not isinstance(value, bool) else []
+
+
+def _strict_json(text):
+    def refuse(constant):
+        raise AssertionError(f"{constant} in the JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_diverging_model_reports_time_amplitude_terms_and_no_nan(tmp_path, capsys):
+    path = tmp_path / "unstable.npz"
+    write_modal(path, _unstable_record())
+    out = tmp_path / "model.json"
+    assert main(["identify", str(path), "--modes", "1", "--out", str(out), "--json"]) == 0
+    captured = capsys.readouterr()
+    printed = _strict_json(captured.out)
+    assert _strict_json(out.read_text()) == printed
+    assert printed["c"] < 0 and printed["terms"]["p1^3"] < 0
+    validation = printed["validation"]
+    assert validation["nmse_simulation"] is None
+    unstable = validation["unstable"]
+    assert set(unstable) == {"time", "amplitude", "terms"}
+    assert unstable["terms"] == ["p1^3"]
+    assert 1.0 < unstable["time"] < 12.0  # once the burst (from 1 s) has pushed it out
+    escape = 1.0 / np.sqrt(0.3)  # the softening well's edge, m: k p - 0.3 k p^3 turns over
+    assert unstable["amplitude"] > escape > max(map(abs, printed["validity"]["p1"]))
+    assert all(np.isfinite(x) for x in _finite_numbers(printed))
+
+
+def _run_identify(path, seed):
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    done = subprocess.run([sys.executable, "-m", "nlrdm.cli", "identify", str(path), "--modes",
+                           "1,2", "--seed", str(seed), "--json"], capture_output=True, text=True,
+                          env=env, timeout=300, check=True)
+    printed = json.loads(done.stdout)
+    printed["search"].pop("seconds")
+    return printed, done.stdout
+
+
+def test_same_command_and_seed_give_the_same_bits_in_separate_processes(modal_record):
+    (first, text), (again, _) = _run_identify(modal_record, 7), _run_identify(modal_record, 7)
+    assert first == again  # floats parsed from repr(): equal means equal to the last bit
+    assert '"seconds"' in text
+    other, _ = _run_identify(modal_record, 8)
+    assert other["validation"] != first["validation"]
