@@ -10,9 +10,11 @@ matrices carried down the tree:
 
 * ``A`` -- the training Gram matrix of the columns not yet in the model, with the model's columns
   projected out (a Schur complement). Adding column ``j`` is one pivot on ``A[j, j]``.
-* ``V`` -- the validation Gram matrix of the *training-regression residuals* ``e_c = X_v c - X_v
-  S beta_c`` of every remaining column ``c`` (and of ``y``). Adding ``j`` changes every residual
-  by ``e_c <- e_c - gamma_c e_j`` with ``gamma_c = A[j, c] / A[j, j]``, a rank-two update of ``V``.
+* ``V`` -- the validation Gram matrix of the *training-regression residuals* of every remaining
+  column ``c`` (and of ``y``): ``e_c = c_v - S_v beta_c``, where ``beta_c`` regresses ``c`` on
+  the model's columns ``S`` on the training half and ``_v`` takes the validation rows. Adding
+  ``j`` changes every residual by ``e_c <- e_c - gamma_c e_j`` with ``gamma_c = A[j, c] / A[j,
+  j]``, a rank-two update of ``V``.
 
 The validation sum of squares of the model is ``V[y, y]``, identical to ``y^T y - 2 b^T X^T y +
 b^T X^T X b`` on the validation half. A child's matrices only need the columns after ``j``, so

@@ -139,11 +139,8 @@ def sparse_problem(system: SparseSystem, noise_percent: float, seed: int,
     r = system.mode - 1
     omega = 2.0 * np.pi * FREQS_HZ[r]
     linear = 2.0 * ZETA * omega * v[:, r] + omega**2 * p[:, r]
-    scale = _rms(omega**2 * p[:, r])
-    y = linear.copy()
-    for i, (name, fraction) in enumerate(system.terms.items()):
-        column = theta[:, names.index(name)]
-        y += (-1.0) ** i * fraction * scale / _rms(column) * column
+    truth = _true_terms(theta, names, system.terms, _rms(omega**2 * p[:, r]))
+    y = linear + theta[:, [names.index(name) for name in truth]] @ list(truth.values())
     e = rng.standard_normal(n_samples)
     if coloured:
         e = np.convolve(e, np.ones(25) / 25.0, mode="same")
@@ -155,10 +152,15 @@ def sparse_problem(system: SparseSystem, noise_percent: float, seed: int,
 
 def true_coefficients(system: SparseSystem, problem: RegressionProblem) -> dict[str, float]:
     """The coefficients :func:`sparse_problem` put in (recomputed from its columns)."""
-    r = system.mode - 1
-    scale = _rms((2.0 * np.pi * FREQS_HZ[r]) ** 2 * problem.forced[:, 1])
-    return {name: (-1.0) ** i * fraction * scale / _rms(problem.theta[:, problem.names.index(name)])
-            for i, (name, fraction) in enumerate(system.terms.items())}
+    scale = _rms((2.0 * np.pi * FREQS_HZ[system.mode - 1]) ** 2 * problem.forced[:, 1])
+    return _true_terms(problem.theta, problem.names, system.terms, scale)
+
+
+def _true_terms(theta: np.ndarray, names: tuple[str, ...], fractions: dict[str, float],
+                scale: float) -> dict[str, float]:
+    """Coefficients giving each term an rms contribution of ``fraction * scale``, signs alternating."""
+    return {name: (-1.0) ** i * fraction * scale / _rms(theta[:, names.index(name)])
+            for i, (name, fraction) in enumerate(fractions.items())}
 
 
 def _rms(x: np.ndarray) -> float:
@@ -188,11 +190,10 @@ def five_mode_problem(n_samples: int, seed: int = 0, damping: bool = False,
         theta = np.hstack([theta, quadratic * v[:, :1]])
         names = names + tuple(f"{name}*v1" for name in quadratic_names)
     omega = 2.0 * np.pi * FREQS_HZ[0]
-    y = 2.0 * ZETA * omega * v[:, 0] + omega**2 * p[:, 0]
-    scale = _rms(omega**2 * p[:, 0])
-    for i, (name, fraction) in enumerate({"p1^3": 0.1, "p1^2*p2": 0.05, "p1*p3^2": 0.03}.items()):
-        column = theta[:, names.index(name)]
-        y += (-1.0) ** i * fraction * scale / _rms(column) * column
+    truth = _true_terms(theta, names, {"p1^3": 0.1, "p1^2*p2": 0.05, "p1*p3^2": 0.03},
+                        _rms(omega**2 * p[:, 0]))
+    y = (2.0 * ZETA * omega * v[:, 0] + omega**2 * p[:, 0]
+         + theta[:, [names.index(name) for name in truth]] @ list(truth.values()))
     y += noise_percent / 100.0 * _rms(y) * rng.standard_normal(n_samples)
     train, valid = split_half(n_samples, seed)
     return RegressionProblem(theta, y, np.column_stack([v[:, 0], p[:, 0]]), names, ("c", "k"),
@@ -335,8 +336,8 @@ def run_bench(quick: bool = False) -> dict:
     return result
 
 
-def format_bench(result: dict) -> str:
-    """The exhaustive-search table, ratios and the extrapolation said in words."""
+def print_bench(result: dict) -> str:
+    """The text ``python -m study bench`` prints: the tables, ratios, the extrapolation said."""
     machine = result.get("machine", {})
     lines = ["Exhaustive search (c, k always in; seconds = median of repeats, Gram build included;"
              f" {machine.get('threads')} threads, load average {machine.get('load_average_1min')})",
@@ -361,6 +362,20 @@ def format_bench(result: dict) -> str:
                          f"{row['subsets_in_space']:>12} {row['seconds']:>8.3f} "
                          f"{' '.join(row['chosen'])}")
     return "\n".join(lines)
+
+
+def bench_section(quick: bool = False) -> tuple[str, dict]:
+    """The report's speed section (markdown) and its numbers, from one :func:`run_bench` run."""
+    result = run_bench(quick)
+    text = "\n".join([
+        "## Speed: exhaustive search and branch and bound", "",
+        "Measured side by side in one run by `python -m study bench"
+        f"{' --quick' if quick else ''}` on this machine (its load average is printed: the cores "
+        "are shared). The plain loop is timed on a sample of subsets and extrapolated; "
+        "`identical` says the fast search's best subset of each size scores the same as the "
+        "loop's (rtol 1e-9) and no checked subset beats it.", "",
+        "```", print_bench(result), "```", ""])
+    return text, result
 
 
 def run_rule_check(noises: tuple[float, ...] = (0.1, 0.5, 1.0, 2.0, 5.0),
@@ -407,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json or args.rules:
         print(json.dumps(result, indent=1))
     else:
-        print(format_bench(result))
+        print(print_bench(result))
     return 0
 
 
