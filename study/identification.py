@@ -9,6 +9,7 @@ import numpy as np
 
 from nlrdm.identify import Identification, identify
 from nlrdm.library import build_library, library_effects
+from nlrdm.modal import ModalModel
 from nlrdm.model import ExtendedModalModel, ModalEquation
 from nlrdm.plots import plot_fit_against_terms, plot_restoring_surface
 from nlrdm.transform import to_modal
@@ -29,7 +30,7 @@ class RigIdentification:
     ----------
     name : str
         ``"wing"`` or ``"replica"``.
-    linear : RigModes
+    linear : ModalModel or RigModes
         The linear modal model the modal transform used.
     tests : dict of int to BurstTest
     results : dict of int to Identification
@@ -39,7 +40,7 @@ class RigIdentification:
 
     name: str
     library: str
-    linear: RigModes
+    linear: ModalModel | RigModes
     tests: dict[int, BurstTest]
     results: dict[int, Identification]
     truth: dict[int, dict[str, float]]
@@ -58,7 +59,8 @@ class RigIdentification:
 
 
 def identify_rig(rig: Rig, library: str = "cubic", retained: tuple[int, ...] | None = NONLINEAR_MODES,
-                 noise: float = NOISE, seed: int = SEED) -> RigIdentification:
+                 noise: float = NOISE, seed: int = SEED,
+                 linear: ModalModel | RigModes | None = None) -> RigIdentification:
     """Appropriated burst of each nonlinear mode, modal transform, NL-RDM identification.
 
     Parameters
@@ -73,8 +75,11 @@ def identify_rig(rig: Rig, library: str = "cubic", retained: tuple[int, ...] | N
         Sensor noise (fraction of each channel's RMS).
     seed : int
         Seed of the noise and of the random half split.
+    linear : ModalModel or RigModes, optional
+        The linear modal model of the modal transform: the linear stage's, or by default the
+        rig's exact modes.
     """
-    linear = rig.modes(5)
+    linear = rig.modes(5) if linear is None else linear
     tests, results = {}, {}
     for mode in NONLINEAR_MODES:
         tests[mode] = appropriated_burst(rig, mode, noise=noise, seed=seed + mode)
@@ -149,12 +154,15 @@ def _run_text(run: RigIdentification, title: str, out_dir: Path, surfaces: bool)
                     ""]
 
 
-def section(out_dir: Path, quick: bool = False) -> tuple[str, dict]:
+def section(out_dir: Path, quick: bool = False, wing_modal: ModalModel | None = None) -> tuple[str, dict]:
     """Markdown section of the NL-RDM identification on both rigs, its figures, its numbers.
 
-    ``quick`` changes nothing here: the six bursts and searches take about ten seconds.
+    ``quick`` changes nothing here: the bursts and searches take about ten seconds.
+    ``wing_modal`` is the linear stage's modal model of the wing (the rig's exact modes if None):
+    the modal transform uses it, as it would on a real test.
     """
     out_dir = Path(out_dir)
+    linear = {"replica": None, "wing": wing_modal}
     rigs = {"replica": replica_rig(), "wing": wing_rig()}
     parts = ["## NL-RDM identification of modes 1-3 (Tables 2-3, Figs. 13-16, Eqs. 15-16)", "",
              "Each nonlinear mode is driven by an appropriated burst (Eq. 13's chirp for modes 1 and 2, "
@@ -163,10 +171,13 @@ def section(out_dir: Path, quick: bool = False) -> tuple[str, dict]:
              "domain, and every subset of the library is fitted on a random half of the samples "
              f"(seed {SEED}) and scored on the other half. The chosen model is the smallest whose "
              "validation NMSE is within the search's tolerance of the best (Fig. 13: circles); the bare "
-             "minimum would add terms that buy 1e-5 % or less.", ""]
+             "minimum would add terms that buy 1e-5 % or less. The wing's modal transform uses the modal "
+             "model of the linear stage above"
+             + (" (PolyMAX on the burst-random FRFs)." if wing_modal is not None else
+                " — here the rig's exact modes."), ""]
     numbers: dict = {}
     for name, library, retained, title in RUNS:
-        run = identify_rig(rigs[name], library=library, retained=retained)
+        run = identify_rig(rigs[name], library=library, retained=retained, linear=linear[name])
         parts += _run_text(run, title, out_dir, surfaces=library != "cubic" or name == "replica")
         numbers[f"{name}/{library}"] = {
             mode: {"equation": r.equation.to_dict(), "truth": run.truth[mode],

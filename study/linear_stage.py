@@ -359,3 +359,39 @@ def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def section(out_dir: str | Path, quick: bool = False) -> tuple[str, dict]:
+    """Markdown section of the linear stage for the report, and its numbers (timing left out)."""
+    results = run_linear_stage(out_dir, quick=quick)
+    results.pop("seconds")
+    figures = dict(zip(("frf12", "frf3", "stab", "mmif", "shapes", "stepped", "decay"),
+                       results["figures"], strict=True))
+    passed = [name for name, ok in results["acceptance"].items() if ok]
+    failed = [name for name, ok in results["acceptance"].items() if not ok]
+    jumps = "; ".join(f"{name}: up {v['jump_up_hz']:.2f} Hz, down {v['jump_down_hz']:.2f} Hz"
+                      for name, v in results["stepped"].items() if v["jump_up_hz"] is not None)
+    text = "\n".join([
+        "## The linear stage of the ground vibration test (Table 1, Figs. 7-12)", "",
+        "Uncorrelated burst random on both shakers at several drive levels; the H1 FRF matrix "
+        "averaged over bursts; PolyMAX (polyreference least-squares complex frequency) with a "
+        "stabilization diagram on the lowest level; LSFD mode shapes with residual terms; modal "
+        "masses from the driving points; MMIF force patterns. Identified against the rig's truth:",
+        "", results["table1_markdown"], "",
+        f"![stabilization diagram]({figures['stab']})", "",
+        f"Acceptance of issue 3 — passed: {', '.join(passed) or 'none'}"
+        + (f"; failed: {', '.join(failed)}." if failed else "."), "",
+        "Homogeneity: the natural-frequency shift of a single-mode fit near each peak, against the "
+        "lowest level; a mode is nonlinear when it shifts by more than the threshold:", "",
+        results["homogeneity_markdown"], "",
+        f"![FRFs around modes 1-2]({figures['frf12']})", "", f"![FRFs around mode 3]({figures['frf3']})",
+        "", f"![MMIF]({figures['mmif']})", "",
+        f"MMIF patterns: {', '.join(results['mmif_patterns'])} (paper: 1:0.95, 1:-0.90, 1:1.10, "
+        "1:-1.08, 1:1.12): the signs show the symmetry of modes 1, 3, 5 and the antisymmetry of 2 "
+        "and 4.", "", f"![mode shapes]({figures['shapes']})", "",
+        f"Stepped sine with patterns 1:1 and 1:-1, up and down (Fig. 12): {jumps or 'no jump'} — the "
+        "hardening jump.", "", f"![stepped sine]({figures['stepped']})", "",
+        "Free decay of each store on its pylon (Figs. 7-8): instantaneous frequency rises with "
+        "amplitude (hardening), damping shows no clear trend.", "", f"![store decay]({figures['decay']})",
+        ""])
+    return text, results

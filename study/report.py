@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from nlrdm.io import write_json
+from nlrdm.modal import ModalModel
 from study import comparison, diagnosis, identification, linear_stage, rig_report
 from study.bench import bench_section
 
@@ -33,7 +34,8 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
     sections, numbers = [], {}
     for name, run in (("rig", lambda: rig_report.section(out)),
                       ("linear_stage", lambda: linear_stage.section(out, quick=quick)),
-                      ("identification", lambda: identification.section(out, quick=quick)),
+                      ("identification", lambda: identification.section(
+                          out, quick=quick, wing_modal=ModalModel.load(out / "modal_model.json"))),
                       ("comparison", lambda: comparison.section(out, quick=quick)),
                       ("diagnosis", lambda: (diagnosis.section(out, quick=quick), None)),
                       ("bench", lambda: bench_section(quick=quick))):
