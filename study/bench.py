@@ -332,7 +332,7 @@ def run_bench(quick: bool = False) -> dict:
     """Every section of the benchmark, as the JSON object ``python -m study bench --json`` prints."""
     result = {name: section(quick) for name, section in SECTIONS.items()}
     result["machine"] = {"cores": os.cpu_count(), "threads": numba.get_num_threads(),
-                         "load_average_1min": os.getloadavg()[0]}
+                         "load_average_1min": round(os.getloadavg()[0], 2)}
     return result
 
 

@@ -39,6 +39,23 @@ def test_every_subset_matches_plain_lstsq_loop_n12():
     assert result.subsets == 2**12 and result.skipped == 0
 
 
+@pytest.mark.parametrize("n_forced", [1, 3])
+def test_every_subset_matches_plain_lstsq_loop_on_random_data_n9(n_forced):
+    rng = np.random.default_rng(n_forced)
+    n_samples, n = 600, 9
+    mixing = np.eye(n + n_forced) + 0.5 * rng.standard_normal((n + n_forced, n + n_forced))
+    columns = rng.standard_normal((n_samples, n + n_forced)) @ mixing
+    y = columns @ rng.standard_normal(n + n_forced) + rng.standard_normal(n_samples)
+    order = rng.permutation(n_samples)
+    problem = RegressionProblem(columns[:, n_forced:], y, columns[:, :n_forced],
+                                tuple(f"t{j}" for j in range(n)),
+                                tuple(f"f{j}" for j in range(n_forced)),
+                                np.sort(order[:300]), np.sort(order[300:]))
+    result = exhaustive_search(problem, keep_scores=True)
+    loop = [plain_nmse(problem, mask_columns(mask)) for mask in range(2**n)]
+    np.testing.assert_allclose(result.scores, loop, rtol=1e-9)
+
+
 def test_sampled_subsets_match_plain_lstsq_loop_n20():
     problem = bench_problem(20, 2_000, seed=4)
     result = exhaustive_search(problem, keep_scores=True)
