@@ -1,16 +1,9 @@
-"""Time integration, compiled: physical FE models with springs, and identified modal equations.
+"""Time integration of identified modal equations, compiled.
 
-Two integrators, each for what it is good at:
-
-* :func:`integrate_physical` — ``M x'' + C x' + K x + g(x) = F(t)`` by Newmark's average
-  acceleration rule (unconditionally stable, so the kHz modes of a finite-element beam do not
-  limit the step), with Newton iterations on the few nonlinear springs. The linear effective
-  matrix is inverted once; each step reduces the nonlinear solve to the springs' own
-  coordinates (Woodbury), so a step costs one matrix-vector product per term of the right-hand
-  side however many Newton iterations run.
-* :func:`simulate_modal`, :func:`simulate_equation`, :func:`simulate_equations_batch` —
-  identified modal equations ``m a + c v + k p + sum_j A_j term_j(p, v) = f`` (Eq. 15) by fixed
-  step classical Runge-Kutta (RK4), the terms evaluated by :func:`nlrdm.library.term_values`.
+:func:`simulate_modal`, :func:`simulate_equation`, :func:`simulate_equations_batch` integrate
+identified modal equations ``m a + c v + k p + sum_j A_j term_j(p, v) = f`` (Eq. 15) by fixed
+step classical Runge-Kutta (RK4), the terms evaluated by :func:`nlrdm.library.term_values`.
+Physical finite-element models are integrated by :mod:`nlrdm.newmark`.
 
 Forces are given at the output samples and interpolated linearly within a step. A response
 that becomes non-finite or exceeds ``bound`` raises :class:`~nlrdm.errors.IntegrationError`
@@ -28,60 +21,7 @@ from numpy.typing import ArrayLike
 
 from nlrdm.errors import IntegrationError, OptionError
 from nlrdm.library import TermCode, term_values
-
-_OK, _DIVERGED, _NO_CONVERGENCE = 0, 1, 2
-_NEWTON_ITERATIONS = 40
-
-
-@dataclass(frozen=True)
-class Springs:
-    """Polynomial springs acting along directions of the physical coordinates (Eq. 11-12).
-
-    Spring ``s`` stretches by ``d = direction[s] @ x`` (m or rad) and pushes back with
-    ``g(d) = c0 + c1 d + c2 d^2 + c3 d^3`` (N or N m), ``coeffs[s] = (c0, c1, c2, c3)``; the
-    generalised force on the coordinates is ``direction[s] * g(d)``.
-
-    Attributes
-    ----------
-    direction : numpy.ndarray, shape (n_springs, n_dof)
-    coeffs : numpy.ndarray, shape (n_springs, 4)
-    """
-
-    direction: np.ndarray
-    coeffs: np.ndarray
-
-    def __post_init__(self) -> None:
-        direction = np.atleast_2d(np.asarray(self.direction, dtype=float))
-        coeffs = np.atleast_2d(np.asarray(self.coeffs, dtype=float))
-        if coeffs.shape != (direction.shape[0], 4):
-            raise OptionError(f"spring coeffs must have shape ({direction.shape[0]}, 4), "
-                              f"got {coeffs.shape}")
-        if not (np.all(np.isfinite(direction)) and np.all(np.isfinite(coeffs))):
-            raise OptionError("spring directions and coefficients must be finite")
-        object.__setattr__(self, "direction", direction)
-        object.__setattr__(self, "coeffs", coeffs)
-
-    def force(self, x: np.ndarray) -> np.ndarray:
-        """Generalised spring force ``sum_s direction[s] g_s(direction[s] @ x)``, shape of ``x``."""
-        d = x @ self.direction.T
-        g = self.coeffs[:, 0] + d * (self.coeffs[:, 1] + d * (self.coeffs[:, 2]
-                                                              + d * self.coeffs[:, 3]))
-        return g @ self.direction
-
-
-@dataclass(frozen=True)
-class PhysicalResponse:
-    """Response of a physical model at the output samples.
-
-    Attributes
-    ----------
-    x, v, a : numpy.ndarray, shape (N, n_dof)
-        Displacement (m), velocity (m/s), acceleration (m/s^2) of each coordinate.
-    """
-
-    x: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
+from nlrdm.stepping import DIVERGED, OK, finite_or_inf, initial_state, step_size
 
 
 @dataclass(frozen=True)
@@ -116,157 +56,6 @@ class BatchResponse:
     p: np.ndarray
     diverged: np.ndarray
     diverged_time: np.ndarray
-
-
-# --- physical models: Newmark average acceleration -----------------------------------------------
-
-
-def integrate_physical(M: ArrayLike, C: ArrayLike, K: ArrayLike, force: ArrayLike, dt: float,
-                       springs: Springs | None = None, x0: ArrayLike | None = None,
-                       v0: ArrayLike | None = None, substeps: int = 1,
-                       bound: float = 1e6) -> PhysicalResponse:
-    """Integrate ``M x'' + C x' + K x + g(x) = F(t)`` with Newmark average acceleration.
-
-    Unconditionally stable for linear systems (no step limit from stiff modes, no numerical
-    damping), second-order accurate: the period of a mode of ``omega`` rad/s lengthens by about
-    ``(omega h)^2 / 12`` with ``h = dt / substeps``. Newton iterations with the springs' tangent
-    stiffness solve each step to round-off.
-
-    Parameters
-    ----------
-    M, C, K : array_like, shape (n_dof, n_dof)
-        Mass (kg), damping (N s/m) and stiffness (N/m) matrices. ``M`` must be invertible.
-    force : array_like, shape (N, n_dof)
-        Generalised force (N) at the output samples; linear in between.
-    dt : float
-        Output sample interval (s).
-    springs : Springs, optional
-        Nonlinear springs ``g(x)``; ``None`` for a linear model.
-    x0, v0 : array_like, shape (n_dof,), optional
-        Initial displacement (m) and velocity (m/s); default zero.
-    substeps : int
-        Integration steps per output sample.
-    bound : float
-        Largest admissible ``|x|`` (m); beyond it, or at a non-finite value, integration stops.
-
-    Returns
-    -------
-    PhysicalResponse
-        ``x``, ``v``, ``a`` at the output samples, each (N, n_dof).
-
-    Raises
-    ------
-    IntegrationError
-        On divergence or if Newton does not converge, with the time.
-    """
-    M, C, K = (np.ascontiguousarray(a, dtype=float) for a in (M, C, K))
-    force = np.ascontiguousarray(force, dtype=float)
-    n_dof = M.shape[0]
-    if any(a.shape != (n_dof, n_dof) for a in (M, C, K)) or force.ndim != 2 \
-            or force.shape[1] != n_dof:
-        raise OptionError(f"M, C, K must be ({n_dof}, {n_dof}) and force (N, {n_dof}), got "
-                          f"{C.shape}, {K.shape}, {force.shape}")
-    h = _substep(dt, substeps)
-    springs = Springs(np.zeros((0, n_dof)), np.zeros((0, 4))) if springs is None else springs
-    if springs.direction.shape[1] != n_dof:
-        raise OptionError(f"spring directions must have {n_dof} columns, got "
-                          f"{springs.direction.shape[1]}")
-    x0 = _initial(x0, n_dof, "x0")
-    v0 = _initial(v0, n_dof, "v0")
-    try:
-        a0 = np.linalg.solve(M, force[0] - C @ v0 - K @ x0 - springs.force(x0))
-        k_inv = np.linalg.inv(K + (2.0 / h) * C + (4.0 / h**2) * M)
-    except np.linalg.LinAlgError:
-        raise OptionError("M (or the Newmark effective stiffness) is singular") from None
-    z = k_inv @ springs.direction.T
-    s = springs.direction @ z
-    out = [np.empty_like(force) for _ in range(3)]
-    status, index, amplitude = _newmark(M, C, k_inv, springs.direction, springs.coeffs,
-                                        np.ascontiguousarray(z), s, force, h, substeps,
-                                        x0, v0, a0, bound, *out)
-    if status != _OK:
-        amplitude = _finite_or_inf(amplitude)
-        what = "diverged" if status == _DIVERGED else "Newton iterations did not converge"
-        raise IntegrationError(f"physical integration {what} at t = {index * dt:.6g} s "
-                               f"(max |x| = {amplitude:.3g} m)", time=index * dt,
-                               amplitude=amplitude)
-    return PhysicalResponse(*out)
-
-
-def _substep(dt: float, substeps: int) -> float:
-    if not dt > 0.0 or int(substeps) != substeps or substeps < 1:
-        raise OptionError(f"need dt > 0 and an integer substeps >= 1, got {dt}, {substeps}")
-    return dt / substeps
-
-
-def _initial(value: ArrayLike | None, n: int, name: str) -> np.ndarray:
-    if value is None:
-        return np.zeros(n)
-    value = np.asarray(value, dtype=float)
-    if value.shape != (n,) or not np.all(np.isfinite(value)):
-        raise OptionError(f"{name} must be finite with shape ({n},), got {value.shape}")
-    return value.copy()
-
-
-@njit(cache=True)
-def _spring_solve(s, coeffs, b, d):  # pragma: no cover - compiled
-    """Newton on ``d + s g(d) = b`` (the step in spring coordinates); return g(d), ok."""
-    n = b.size
-    g = np.zeros(n)
-    slope = np.empty(n)
-    jac = np.empty((n, n))
-    for _ in range(_NEWTON_ITERATIONS):
-        for i in range(n):
-            c0, c1, c2, c3 = coeffs[i, 0], coeffs[i, 1], coeffs[i, 2], coeffs[i, 3]
-            g[i] = c0 + d[i] * (c1 + d[i] * (c2 + d[i] * c3))
-            slope[i] = c1 + d[i] * (2.0 * c2 + 3.0 * c3 * d[i])
-        residual = d + s @ g - b
-        for i in range(n):
-            for j in range(n):
-                jac[i, j] = s[i, j] * slope[j] + (1.0 if i == j else 0.0)
-        step = np.linalg.solve(jac, residual)
-        d -= step
-        scale = max(np.max(np.abs(d)), np.max(np.abs(b)))
-        if np.max(np.abs(step)) <= 1e-13 * scale or scale == 0.0:
-            for i in range(n):
-                g[i] = coeffs[i, 0] + d[i] * (coeffs[i, 1] + d[i] * (coeffs[i, 2]
-                                                                     + d[i] * coeffs[i, 3]))
-            return g, True
-    return g, False
-
-
-@njit(cache=True)
-def _newmark(M, C, k_inv, direction, coeffs, z, s, force, h, substeps, x, v, a, bound,
-             x_out, v_out, a_out):  # pragma: no cover - compiled
-    """Newmark (gamma = 1/2, beta = 1/4) steps; return (status, output index, max |x|)."""
-    n_out, n_dof = force.shape
-    x_out[0] = x
-    v_out[0] = v
-    a_out[0] = a
-    d = direction @ x
-    for n in range(n_out - 1):
-        for j in range(substeps):
-            w = (j + 1.0) / substeps
-            f = (1.0 - w) * force[n] + w * force[n + 1]
-            rhs = f + M @ ((4.0 / h**2) * x + (4.0 / h) * v + a) + C @ ((2.0 / h) * x + v)
-            y = k_inv @ rhs
-            x_new = y
-            if direction.shape[0] > 0:
-                d = d + h * (direction @ v)
-                g, ok = _spring_solve(s, coeffs, direction @ y, d)
-                if not ok:
-                    return _NO_CONVERGENCE, n + 1, np.max(np.abs(x))
-                x_new = y - z @ g
-            a = (4.0 / h**2) * (x_new - x - h * v) - a
-            v = (2.0 / h) * (x_new - x) - v
-            x = x_new
-        amplitude = np.max(np.abs(x))
-        if not (amplitude <= bound and np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
-            return _DIVERGED, n + 1, amplitude
-        x_out[n + 1] = x
-        v_out[n + 1] = v
-        a_out[n + 1] = a
-    return _OK, n_out - 1, 0.0
 
 
 # --- modal equations: RK4 --------------------------------------------------------------------
@@ -328,9 +117,9 @@ def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, 
                 v[i] += h / 6.0 * (ka[0, i] + 2.0 * ka[1, i] + 2.0 * ka[2, i] + ka[3, i])
                 bounded &= abs(p[i]) <= bound and abs(v[i]) <= bound  # False for NaN too
             if not bounded:
-                return (_DIVERGED, n, (n + (j + 1.0) / substeps) * dt,
+                return (DIVERGED, n, (n + (j + 1.0) / substeps) * dt,
                         max(np.max(np.abs(p)), np.max(np.abs(v))))
-    return _OK, n_out - 1, 0.0, 0.0
+    return OK, n_out - 1, 0.0, 0.0
 
 
 @njit(cache=True)
@@ -377,8 +166,8 @@ def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force
             p = p + h * v + h * h / 6.0 * (ka[0] + ka[1] + ka[2])
             v = v + h / 6.0 * (ka[0] + 2.0 * ka[1] + 2.0 * ka[2] + ka[3])
             if not (abs(p) <= bound and abs(v) <= bound):  # False for NaN too
-                return _DIVERGED, n, (n + (j + 1.0) / substeps) * dt, max(abs(p), abs(v))
-    return _OK, n_out - 1, 0.0, 0.0
+                return DIVERGED, n, (n + (j + 1.0) / substeps) * dt, max(abs(p), abs(v))
+    return OK, n_out - 1, 0.0, 0.0
 
 
 @njit(cache=True, parallel=True)
@@ -395,7 +184,7 @@ def _equation_batch(mass, c, k, kind, state, power, param, start, factor_offset,
             mass, c[m], k[m], kind[f0:f1], state[f0:f1], power[f0:f1], param[f0:f1],
             start[t0 + m:t1 + m + 1], coeffs[t0:t1], r, force, p_in, v_in, dt, substeps, bound,
             p_out[m], v_out, a_out)
-        if status != _OK:
+        if status != OK:
             p_out[m, last + 1:] = p_out[m, last]
             diverged[m] = True
             diverged_time[m] = time
@@ -445,14 +234,14 @@ def simulate_modal(mass: ArrayLike, c: ArrayLike, k: ArrayLike, code: TermCode,
     n_modes = force.shape[1]
     mass, c, k = (_vector(x, n_modes, name) for x, name in ((mass, "mass"), (c, "c"), (k, "k")))
     coeffs = _coefficients(coeffs, code, (n_modes, code.n_terms), n_modes)
-    _substep(dt, substeps)
-    p0, v0 = _initial(p0, n_modes, "p0"), _initial(v0, n_modes, "v0")
+    step_size(dt, substeps)
+    p0, v0 = initial_state(p0, n_modes, "p0"), initial_state(v0, n_modes, "v0")
     keep = np.any(coeffs != 0.0, axis=0)
     out = [np.empty_like(force) for _ in range(3)]
     status, last, time, amplitude = _modal_rk4(
         _positive(mass, "mass"), c, k, *_active_code(code, keep),
         np.ascontiguousarray(coeffs[:, keep]), force, dt, substeps, p0, v0, bound, *out)
-    if status != _OK:
+    if status != OK:
         contributions = np.abs(coeffs * _terms_at(code, out[0][last], out[1][last])).max(axis=0)
         raise _divergence("modal model", time, amplitude, contributions, names)
     return ModalResponse(*out)
@@ -509,7 +298,7 @@ def simulate_equation(mass: float, c: float, k: float, code: TermCode, coeffs: A
     status, last, time, amplitude = _equation_rk4(
         mass, float(c), float(k), *_active_code(code, keep), np.ascontiguousarray(coeffs[keep]),
         r, force, p_in, v_in, dt, substeps, bound, *out)
-    if status != _OK:
+    if status != OK:
         p, v = p_in[last].copy(), v_in[last].copy()
         p[r], v[r] = out[0][last], out[1][last]
         contributions = np.abs(coeffs * _terms_at(code, p, v))
@@ -600,7 +389,7 @@ def _coefficients(coeffs: ArrayLike, code: TermCode, shape: tuple[int, ...],
 
 def _equation_inputs(force: ArrayLike, p_inputs: ArrayLike, v_inputs: ArrayLike, mode: int,
                      dt: float, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    _substep(dt, substeps)
+    step_size(dt, substeps)
     force = _float_array(force, 1, "force")
     p_in, v_in = _float_array(p_inputs, 2, "p_inputs"), _float_array(v_inputs, 2, "v_inputs")
     if p_in.shape != v_in.shape or p_in.shape[0] != force.size:
@@ -621,7 +410,7 @@ def _terms_at(code: TermCode, p: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _divergence(what: str, time: float, amplitude: float, contributions: np.ndarray,
                 names: Sequence[str] | None) -> IntegrationError:
     """The error for a divergence, naming the (up to three) largest ``|A_j term_j|``."""
-    amplitude = _finite_or_inf(amplitude)
+    amplitude = finite_or_inf(amplitude)
     labels = list(names) if names is not None else [f"term {j}" for j in range(contributions.size)]
     order = [j for j in np.argsort(-contributions)[:3] if contributions[j] > 0.0]
     terms = tuple(labels[j] for j in order)
@@ -629,7 +418,3 @@ def _divergence(what: str, time: float, amplitude: float, contributions: np.ndar
                             f"{amplitude:.3g}); largest terms: {', '.join(terms) or 'none'}",
                             time=time, amplitude=amplitude, terms=terms)
 
-
-def _finite_or_inf(amplitude: float) -> float:
-    """A diverged amplitude as a number: NaN (overflowed arithmetic) reads as infinite."""
-    return float(amplitude) if not np.isnan(amplitude) else float("inf")

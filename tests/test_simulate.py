@@ -1,4 +1,4 @@
-"""Tests of nlrdm.simulate: against analytic solutions, solve_ivp, finer steps and each other."""
+"""Tests of nlrdm.simulate and nlrdm.newmark: against analytic solutions, solve_ivp, finer steps."""
 
 import numpy as np
 import pytest
@@ -7,13 +7,8 @@ from scipy.linalg import expm
 
 from nlrdm.errors import IntegrationError, OptionError
 from nlrdm.library import encode, parse_term
-from nlrdm.simulate import (
-    Springs,
-    integrate_physical,
-    simulate_equation,
-    simulate_equations_batch,
-    simulate_modal,
-)
+from nlrdm.newmark import Springs, integrate_physical
+from nlrdm.simulate import simulate_equation, simulate_equations_batch, simulate_modal
 
 FS = 256.0
 DT = 1.0 / FS

@@ -39,7 +39,7 @@ from nlrdm.errors import OptionError
 from nlrdm.frf import FRF
 from nlrdm.io import PhysicalRecord
 from nlrdm.library import Factor, Term
-from nlrdm.simulate import PhysicalResponse, Springs, integrate_physical
+from nlrdm.newmark import PhysicalResponse, Springs, integrate_physical
 
 TABLE1_FREQ_HZ = (14.45, 17.42, 31.96, 76.47, 131.80)
 TABLE1_ZETA = (0.0050, 0.0049, 0.0061, 0.0033, 0.0031)
@@ -346,7 +346,7 @@ class WingRig:
 
     @property
     def springs(self) -> Springs:
-        """The two pylons as :class:`nlrdm.simulate.Springs` (Eq. 11-12 on ``d = D x``)."""
+        """The two pylons as :class:`nlrdm.newmark.Springs` (Eq. 11-12 on ``d = D x``)."""
         return Springs(self.pylon_direction, self.pylon_coeffs)
 
     @property
