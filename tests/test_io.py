@@ -1,4 +1,4 @@
-"""Records: construction checks, readers and writers of every format, atomic outputs, decay."""
+"""Readers and writers of every format, the checks a file's content meets, atomic outputs."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
-from nlrdm import io, records
+from nlrdm import io
 from nlrdm.errors import NlrdmError, OptionError, RecordError
 
 FS = 1024.0
@@ -47,25 +47,6 @@ def _save_npz(path: Path, **arrays: object) -> Path:
     with open(path, "wb") as handle:
         np.savez(handle, **arrays)
     return path
-
-
-# ---------------------------------------------------------------------------- records
-
-
-def test_record_arrays_are_read_only_float64_copies():
-    force = np.ones((N, 1)) * np.arange(N)[:, None]
-    record = io.PhysicalRecord(np.arange(N) / FS, force.astype(int), np.hstack([force, force]), [1])
-    force[0, 0] = 99.0
-    assert record.force.dtype == np.float64 and record.force[0, 0] == 0.0
-    assert record.shaker_sensor.dtype == np.int64
-    with pytest.raises(ValueError):
-        record.force[0, 0] = 1.0
-    assert record.dt == pytest.approx(1 / FS, rel=1e-12)
-
-
-def test_modal_record_without_states_keeps_none():
-    record = modal(with_states=False)
-    assert record.disp is None and record.vel is None and record.mode == 2
 
 
 # ---------------------------------------------------------------------------- round trips
@@ -473,32 +454,6 @@ def test_writers_refuse_missing_folder_and_wrong_format(tmp_path):
         io.write_modal(tmp_path / "m.uff", modal())
     with pytest.raises(RecordError, match="unknown record format"):
         io.write_physical(tmp_path / "m.xlsx", physical())
-
-
-# ---------------------------------------------------------------------------- decay
-
-
-def test_decay_ratio_of_an_exponential_equals_the_analytic_value():
-    t = np.arange(2000) / FS
-    alpha = 3.0
-    ratio = records.decay_ratio(np.exp(-alpha * t), t)
-    width = int(np.count_nonzero(t >= t[-1] - 0.05 * t[-1]))
-    # the last window is the first shifted by N - width samples: every sample scaled alike
-    assert_allclose(ratio, [np.exp(-alpha * (t.size - width) / FS)], rtol=1e-9)
-
-
-def test_check_decayed_warns_only_for_a_response_that_has_not_died_out():
-    assert records.check_decayed(physical()) is None
-    t = np.arange(N) / FS
-    ringing = io.PhysicalRecord(t, np.sin(30 * t)[:, None], np.column_stack(
-        [np.exp(-60 * t), np.sin(50 * t)]), [0], source="ringing.npz")
-    warning = records.check_decayed(ringing)
-    assert warning.startswith("the response accel[:, 1] has not decayed by the end of the record")
-    assert warning.endswith("frequency-domain integration leaks") and "\n" not in warning
-    assert records.check_decayed(ringing, threshold=0.99) is None
-    with pytest.raises(OptionError, match="outside"):
-        records.check_decayed(ringing, threshold=0.0)
-    assert_array_equal(records.decay_ratio(np.zeros((N, 2)), t), [0.0, 0.0])
 
 
 # ---------------------------------------------------------------------------- property tests
