@@ -11,7 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from study.rigs.burst import appropriated_burst  # noqa: E402
-from study.rigs.wing import TABLE1_FREQ_HZ, TABLE1_MODAL_MASS, TABLE1_ZETA, WingRig, wing_rig  # noqa: E402
+from study.rigs.wing import WingRig, wing_rig  # noqa: E402
+from study.rigs.wing_fe import TABLE1_FREQ_HZ, TABLE1_MODAL_MASS, TABLE1_ZETA  # noqa: E402
 
 
 def _table1(rig: WingRig) -> str:

@@ -12,7 +12,8 @@ from nlrdm.simulate import simulate_modal
 from study.rigs import rig_summary
 from study.rigs.burst import appropriated_burst, true_pattern
 from study.rigs.replica import STABLE_LEVELS, UNSTABLE_LEVELS, replica_rig
-from study.rigs.wing import OVERSAMPLE, WingDesign, build_wing_rig, oversampled, wing_rig
+from study.rigs.wing import OVERSAMPLE, build_wing_rig, oversampled, wing_rig
+from study.rigs.wing_fe import WingDesign
 
 TABLE1 = {"freq": [14.45, 17.42, 31.96, 76.47, 131.80],
           "zeta": [0.0050, 0.0049, 0.0061, 0.0033, 0.0031],

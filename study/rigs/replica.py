@@ -47,11 +47,11 @@ from study.rigs.wing import (
     OVERSAMPLE,
     ModalTruth,
     RigModes,
-    WingDesign,
     checked_force,
     noisy_record,
     oversampled,
 )
+from study.rigs.wing_fe import WingDesign
 
 MASS = (2.00, 2.36, 1.51, 0.94, 1.03)                   # kg, Table 1 / Eq. 15
 DAMPING = (1.92, 2.59, 3.06, 2.92, 5.28)                # N s/m, Eq. 15
