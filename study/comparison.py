@@ -95,7 +95,7 @@ def section(out_dir: Path, quick: bool) -> tuple[str, dict]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     plan = Plan.make(quick)
-    rows, sweep_rows = run(plan)
+    rows, sweep_rows = run(plan, progress=not quick)
     write_json(out_dir / "comparison_points.json", {"comparison": rows, "sweeps": sweep_rows})
     results = summarize(rows, sweep_rows, plan)
     figures = write_figures(rows, sweep_rows, plan, out_dir)
@@ -128,6 +128,7 @@ def aggregate(rows: Sequence[dict]) -> dict:
                                              if r["coef_error_direct"] is not None]),
         "coef_error_linear_median": _median([r["coef_error_linear"] for r in ok]),
         "terms_median": _median([len(r["terms"]) for r in ok]),
+        "damping_dropped_share": _mean([float(r["forced"].get("c", 1.0) == 0.0) for r in ok]),
         "seconds_median": _median([r["seconds"] for r in rows]),
         "seconds_total": float(sum(r["seconds"] for r in rows)),
     }
@@ -201,7 +202,13 @@ def summarize(rows: Sequence[dict], sweep_rows: Sequence[dict], plan: Plan) -> d
                                    for v in values}}
     methods = {m: {**aggregate(_by(rows, m)),
                    "same_terms_as_exhaustive": agreement(rows, m)} for m in present}
+    damping_split = {m: {"dropped": _median([_simulation_key(r) for r in _by(rows, m)
+                                             if r["error"] is None and r["forced"]["c"] == 0.0]),
+                         "kept": _median([_simulation_key(r) for r in _by(rows, m)
+                                          if r["error"] is None and r["forced"]["c"] != 0.0])}
+                     for m in present}
     return {"methods": methods, "ranking": ranking(rows, present), "datasets": groups,
+            "damping_split": damping_split,
             "sweeps": sweeps,
             "rules": {"seeds": list(plan.seeds), "sweep_seeds": list(plan.sweep_seeds),
                       "noise": NOISE, "library": "cubic (Eq. 14)",
@@ -336,7 +343,24 @@ def _dataset_table(results: dict) -> str:
 def discussion(results: dict) -> list[str]:
     """Sentences on who wins where, by how much and why, from the numbers."""
     return (_overall(results) + _per_dataset(results) + _library_and_correlation(results)
-            + _sweep_sentences(results) + _time(results))
+            + _damping(results) + _sweep_sentences(results) + _time(results))
+
+
+def _damping(results: dict) -> list[str]:
+    """Methods that lost the linear damping term, and what that cost in simulation."""
+    sentences = []
+    for method, a in results["methods"].items():
+        share = a.get("damping_dropped_share") or 0.0
+        if share == 0.0:
+            continue
+        split = results["damping_split"][method]
+        sentences.append(
+            f"{method} set the damping c to zero on {100 * share:.0f} % of the datasets: its "
+            "sparsity threshold acts on the v_r column too, and the damping force is small beside "
+            "the stiffness force, while the other methods keep c and k in every model. Median "
+            f"simulation NMSE {_pct(split['dropped'])} where it dropped c, "
+            f"{_pct(split['kept'])} where it kept it.")
+    return sentences
 
 
 def _overall(results: dict) -> list[str]:
@@ -392,11 +416,16 @@ def _library_and_correlation(results: dict) -> list[str]:
                if g["relevant_outside_library"]}
     if outside:
         listing = "; ".join(f"{n}: {', '.join(t)}" for n, t in outside.items())
+        precision = {n: _mean([a["precision_mean"] for a in g["methods"].values()
+                               if a["precision_mean"] is not None])
+                     for n, g in results["datasets"].items()}
+        inside = [precision[n] for n in results["datasets"] if n not in outside]
         sentences.append(
             "Relevant true terms outside Eq. 14's cubic library (the pylons' quadratic stiffness "
-            f"projected on the modes) on {listing}. No selection method can pick them; the cubic "
-            "cross terms that correlate with them absorb their contribution, which is why precision "
-            "is low there for every method and why the equation error stays above the noise.")
+            f"projected on the modes) on {listing}. No selection method can pick them; correlated "
+            "cubic cross terms take up their contribution instead. Mean precision over methods "
+            f"there: {', '.join(f'{n} {precision[n]:.2f}' for n in outside)}"
+            + (f", against {np.mean(inside):.2f} on the other datasets." if inside else "."))
     groups = results["datasets"]
     correlated = max(groups, key=lambda n: groups[n]["max_correlation_median"] or 0.0)
     loose = min(groups, key=lambda n: groups[n]["max_correlation_median"] or 0.0)
@@ -411,29 +440,30 @@ def _library_and_correlation(results: dict) -> list[str]:
 
 
 def _correlated_verdict(methods: dict) -> str:
-    """Which methods recovered fewer relevant terms than the exhaustive search on a group."""
+    """How the path methods (same problem, same rule) compared with the exhaustive search there."""
     reference = methods["exhaustive"]
-    worse = [m for m, a in methods.items() if m != "exhaustive" and a["recall_mean"] is not None
-             and reference["recall_mean"] is not None
-             and (a["recall_mean"] < reference["recall_mean"] - 1e-9
-                  or (a["precision_mean"] or 0.0) < (reference["precision_mean"] or 0.0) - 1e-9)]
-    better = [m for m, a in methods.items() if m != "exhaustive" and a["recall_mean"] is not None
-              and reference["recall_mean"] is not None
-              and a["recall_mean"] > reference["recall_mean"] + 1e-9]
-    if not worse and not better:
-        return "There every path method found the exhaustive search's recovery: correlation alone " \
-               "did not separate the methods."
-    text = ""
-    if worse:
-        text += (f"There {', '.join(worse)} recovered less than the exhaustive search (lower "
-                 "precision or recall): with nearly collinear monomials a path commits to a "
-                 "substitute term early, while the exhaustive search compares the substitutes "
-                 "directly on the validation half. ")
-    if better:
-        text += (f"{', '.join(better)} had a higher recall than the exhaustive search there: the "
-                 "best-validating subset of a nearly collinear library need not contain every "
-                 "relevant term.")
-    return text.strip()
+    paths = {m: a for m, a in methods.items() if m in SWEEP_METHODS and m != "exhaustive"
+             and a["recall_mean"] is not None and reference["recall_mean"] is not None}
+    lower_recall = [m for m, a in paths.items() if a["recall_mean"] < reference["recall_mean"] - 1e-9]
+    lower_precision = [m for m, a in paths.items()
+                       if a["precision_mean"] < reference["precision_mean"] - 1e-9]
+    higher = [m for m, a in paths.items() if a["recall_mean"] > reference["recall_mean"] + 1e-9
+              or a["precision_mean"] > reference["precision_mean"] + 1e-9]
+    if not (lower_recall or lower_precision or higher):
+        return ("There every path method matched the exhaustive search's precision and recall: "
+                "correlation alone did not separate the methods.")
+    parts = []
+    if lower_recall:
+        parts.append(f"lower recall than the exhaustive search: {', '.join(lower_recall)}")
+    if lower_precision:
+        parts.append(f"lower precision: {', '.join(lower_precision)}")
+    if higher:
+        parts.append(f"higher precision or recall than the exhaustive search: {', '.join(higher)}"
+                     " (the best-validating subset of a nearly collinear library need not be the "
+                     "true one)")
+    return ("There, " + "; ".join(parts) + ". With nearly collinear monomials a greedy or "
+            "thresholded path can commit early to a substitute for a true term; the exhaustive "
+            "search compares the substitutes directly on the validation half.")
 
 
 def _sweep_sentences(results: dict) -> list[str]:

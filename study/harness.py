@@ -158,6 +158,21 @@ class Dataset:
     truth: dict[str, float]
     truth_linear: dict[str, float]
 
+    @property
+    def name(self) -> str:
+        """The spec's label."""
+        return self.spec.name
+
+    @property
+    def rig(self) -> str:
+        """``"replica"`` or ``"wing"``."""
+        return self.spec.rig
+
+    @property
+    def mode(self) -> int:
+        """Appropriated mode (1-based)."""
+        return self.spec.mode
+
 
 @dataclass(frozen=True, eq=False)
 class Prepared:
