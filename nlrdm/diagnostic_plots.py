@@ -1,7 +1,7 @@
 """Figures of a diagnosis: where a modal equation fails and what adding an effect buys (issue 6).
 
 Matplotlib with the Agg backend (no display needed); every function writes one PNG and returns
-its path. The inputs are the records of :mod:`nlrdm.diagnose`.
+its path. The inputs are the records of :mod:`nlrdm.diagnose` and :mod:`nlrdm.residuals`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 if TYPE_CHECKING:
-    from nlrdm.diagnose import Comparison, DiagnosisReport, Rung
+    from nlrdm.diagnose import DiagnosisReport, Rung
+    from nlrdm.residuals import Comparison
 
 _PHASE_COLOURS = {"ramp-up": "tab:green", "steady": "tab:orange", "decay": "tab:blue"}
 _MAP_BINS = 24

@@ -19,9 +19,7 @@ from nlrdm.diagnose import (
     RULE_RELATIVE,
     DiagnosisReport,
     band_share,
-    binned_rms,
     diagnose,
-    force_phases,
     ladder,
     placebo_floor,
 )
@@ -31,6 +29,7 @@ from nlrdm.io import ModalRecord, write_json, write_modal
 from nlrdm.library import build_library, encode, parse_term
 from nlrdm.model import ModalEquation
 from nlrdm.regression import RegressionProblem, Selection, split_half
+from nlrdm.residuals import binned_rms, force_phases
 from nlrdm.signals import burst_envelope, burst_sine
 from nlrdm.simulate import simulate_modal
 
