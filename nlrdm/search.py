@@ -168,8 +168,8 @@ def gram_problem(problem: RegressionProblem, pivot_tol: float = PIVOT_TOL) -> Gr
         labels = (*problem.forced_names, *problem.names, "the target")
         zero = [labels[j] for j in np.flatnonzero(norms == 0.0)]
         raise IdentificationError(f"identically zero on the training half: {', '.join(zero)}")
-    gram_t = (train.T @ train) / np.outer(norms, norms)
-    gram_v = (valid.T @ valid) / np.outer(norms, norms)
+    gram_t = _gram(train) / np.outer(norms, norms)
+    gram_v = _gram(valid) / np.outer(norms, norms)
     for f, name in enumerate(problem.forced_names):
         if gram_t[f, f] <= pivot_tol:
             raise IdentificationError(f"the forced column {name!r} is collinear with the others")
@@ -182,6 +182,26 @@ def gram_problem(problem: RegressionProblem, pivot_tol: float = PIVOT_TOL) -> Gr
     return GramProblem(_symmetric(gram_t[n_forced:, n_forced:]),
                        _symmetric(gram_v[n_forced:, n_forced:]),
                        100.0 * norms[-1] ** 2 / spread)
+
+
+@njit(cache=True)
+def _gram(x):  # pragma: no cover - compiled
+    """``x.T @ x`` on one thread, row by row.
+
+    Not BLAS: these products are small, and on a busy machine OpenBLAS's spinning threads made
+    them 30x slower (0.9 s instead of 0.03 s at N = 20,000 and 38 columns).
+    """
+    m = x.shape[1]
+    gram = np.zeros((m, m))
+    for r in range(x.shape[0]):
+        for i in range(m):
+            xi = x[r, i]
+            for j in range(i, m):
+                gram[i, j] += xi * x[r, j]
+    for i in range(m):
+        for j in range(i):
+            gram[i, j] = gram[j, i]
+    return gram
 
 
 def _symmetric(upper: np.ndarray) -> np.ndarray:

@@ -367,6 +367,7 @@ def print_bench(result: dict) -> str:
 def bench_section(quick: bool = False) -> tuple[str, dict]:
     """The report's speed section (markdown) and its numbers, from one :func:`run_bench` run."""
     result = run_bench(quick)
+    rules = run_rule_check(noises=(0.1, 1.0, 5.0), seeds=(0, 1)) if quick else run_rule_check()
     text = "\n".join([
         "## Speed: exhaustive search and branch and bound", "",
         "Measured side by side in one run by `python -m study bench"
@@ -374,8 +375,16 @@ def bench_section(quick: bool = False) -> tuple[str, dict]:
         "are shared). The plain loop is timed on a sample of subsets and extrapolated; "
         "`identical` says the fast search's best subset of each size scores the same as the "
         "loop's (rtol 1e-9) and no checked subset beats it.", "",
-        "```", print_bench(result), "```", ""])
-    return text, result
+        "```", print_bench(result), "```", "",
+        "## The search's selection rule against known sparse models", "",
+        f"Fraction of {rules['cases']} cases (4 sparse modal equations x noise levels x seeds, "
+        "white and coloured noise) in which the rule's model is exactly the true support; "
+        "tolerance (0, 0) is the bare minimum of the half-split NMSE "
+        f"(default: {rules['default']}; `python -m study.bench --rules`).", "",
+        "| relative | absolute (NMSE %) | white noise | coloured noise |", "|---|---|---|---|",
+        *[f"| {r['tolerance'][0]:g} | {r['tolerance'][1]:g} | {r['white']:.2f} | "
+          f"{r['coloured']:.2f} |" for r in rules["rates"]], ""])
+    return text, {**result, "rules": rules}
 
 
 def run_rule_check(noises: tuple[float, ...] = (0.1, 0.5, 1.0, 2.0, 5.0),
