@@ -181,7 +181,7 @@ class ExtendedModalModel:
         return matrix
 
     def simulate(self, force: np.ndarray, dt: float, p0: np.ndarray | None = None,
-                 v0: np.ndarray | None = None, substeps: int = 4) -> ModalResponse:
+                 v0: np.ndarray | None = None, substeps: int = 4, bound: float = 1e6) -> ModalResponse:
         """Integrate the coupled model under modal forces.
 
         Parameters
@@ -194,6 +194,8 @@ class ExtendedModalModel:
             Initial modal displacements (m) and velocities (m/s); zero by default.
         substeps : int
             Fixed RK4 steps per output sample.
+        bound : float
+            Largest admissible ``|p|`` (m) or ``|v|`` (m/s): beyond it the response has diverged.
 
         Raises
         ------
@@ -206,7 +208,8 @@ class ExtendedModalModel:
         return simulate_modal(
             np.array([eq.mass for eq in self.equations]), np.array([eq.c for eq in self.equations]),
             np.array([eq.k for eq in self.equations]), encode([parse_term(n) for n in names]),
-            self.coefficient_matrix(), force, dt, p0=p0, v0=v0, substeps=substeps, names=names)
+            self.coefficient_matrix(), force, dt, p0=p0, v0=v0, substeps=substeps, bound=bound,
+            names=names)
 
     def text(self) -> str:
         """All equations, one a line, as Eq. 15 is printed."""

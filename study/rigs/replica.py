@@ -41,8 +41,8 @@ import numpy as np
 from nlrdm.errors import OptionError
 from nlrdm.frf import FRF
 from nlrdm.io import PhysicalRecord
-from nlrdm.library import encode, parse_term
-from nlrdm.simulate import ModalResponse, simulate_modal
+from nlrdm.model import ExtendedModalModel, ModalEquation
+from nlrdm.simulate import ModalResponse
 from study.rigs.wing import (
     OVERSAMPLE,
     ModalTruth,
@@ -65,7 +65,6 @@ EQ15_TERMS = (
     {},
     {},
 )
-EQ16_TERMS = ({"p1^3": 3.39e8}, {"p2^3": 1.13e9}, {}, {}, {})
 #: Shapes at the 9 sensors (7 vertical on the centreline at WingDesign.sensor_y, store 1 and
 #: store 2 lateral), unit maximum, positive at the sensor of shaker 1 (sensor 2).
 SHAPES = np.array([
@@ -87,16 +86,22 @@ UNSTABLE_LEVELS = {1: 90.0, 2: 18.0, 3: 4.0}
 _BOUND = 10.0  # |p| (m) or |v| (m/s) beyond which a modal response has diverged
 
 
+def paper_model() -> ExtendedModalModel:
+    """Eq. 15 as the paper prints it (Tables 1-3); ``.direct_only()`` is Eq. 16."""
+    return ExtendedModalModel(tuple(
+        ModalEquation(mode=r, mass=m, c=c, k=k, terms=dict(terms))
+        for r, (m, c, k, terms) in enumerate(zip(MASS, DAMPING, STIFFNESS, EQ15_TERMS, strict=True),
+                                             start=1)))
+
+
 @dataclass(frozen=True)
 class ReplicaRig:
     """The paper's extended modal model as a test rig (see the module docstring).
 
     Attributes
     ----------
-    mass, c, k : numpy.ndarray, shape (5,)
-        Modal mass (kg), damping (N s/m), stiffness (N/m).
-    terms : tuple of dict
-        Per mode, ``{term name: coefficient}`` with the sign of the LHS of Eq. 15.
+    model : ExtendedModalModel
+        The modal equations simulated (Eq. 15, Eq. 16 or a single-equation variant).
     shapes : numpy.ndarray, shape (9, 5)
         Mode shapes at the sensors.
     shaker_sensor : numpy.ndarray of int, shape (2,)
@@ -104,13 +109,25 @@ class ReplicaRig:
         Sampling rate (Hz).
     """
 
-    mass: np.ndarray
-    c: np.ndarray
-    k: np.ndarray
-    terms: tuple[dict[str, float], ...]
+    model: ExtendedModalModel
     shapes: np.ndarray
     shaker_sensor: np.ndarray
     fs: float
+
+    @property
+    def mass(self) -> np.ndarray:
+        """Modal masses (kg), shape (5,)."""
+        return np.array([eq.mass for eq in self.model.equations])
+
+    @property
+    def c(self) -> np.ndarray:
+        """Modal damping (N s/m), shape (5,)."""
+        return np.array([eq.c for eq in self.model.equations])
+
+    @property
+    def k(self) -> np.ndarray:
+        """Modal stiffness (N/m), shape (5,)."""
+        return np.array([eq.k for eq in self.model.equations])
 
     @property
     def shapes_at_shakers(self) -> np.ndarray:
@@ -134,8 +151,9 @@ class ReplicaRig:
         for mode in modes:
             if not 1 <= mode <= self.mass.size:
                 raise OptionError(f"mode {mode} outside 1..{self.mass.size}")
-        return tuple(ModalTruth(mode=r, mass=float(self.mass[r - 1]), c=float(self.c[r - 1]),
-                                k=float(self.k[r - 1]), terms=dict(self.terms[r - 1]))
+        equations = self.model.equations
+        return tuple(ModalTruth(mode=r, mass=equations[r - 1].mass, c=equations[r - 1].c,
+                                k=equations[r - 1].k, terms=dict(equations[r - 1].terms))
                      for r in modes)
 
     def frf(self, freq_hz: np.ndarray) -> FRF:
@@ -154,8 +172,9 @@ class ReplicaRig:
         """
         if not 1 <= mode <= self.mass.size:
             raise OptionError(f"mode {mode} outside 1..{self.mass.size}")
-        terms = tuple(dict(t) if r == mode else {} for r, t in enumerate(self.terms, start=1))
-        return dataclasses.replace(self, terms=terms)
+        linear = ExtendedModalModel(tuple(
+            eq if eq.mode == mode else dataclasses.replace(eq, terms={}) for eq in self.model.equations))
+        return dataclasses.replace(self, model=linear)
 
     def modal_response(self, force: np.ndarray, substeps: int = 4) -> ModalResponse:
         """Integrate the modal equations (RK4) under shaker forces ``force`` (N, 2).
@@ -169,15 +188,9 @@ class ReplicaRig:
             When the coupled model diverges (``|p|`` or ``|v|`` above 10).
         """
         force = checked_force(force, 2)
-        names = sorted({name for t in self.terms for name in t})
-        coeffs = np.array([[t.get(name, 0.0) for name in names] for t in self.terms])
-        code = encode([parse_term(name) for name in names])
         modal_force = oversampled(force @ self.shapes_at_shakers, OVERSAMPLE)
-        response = simulate_modal(self.mass, self.c, self.k, code,
-                                  coeffs.reshape(self.mass.size, len(names)), modal_force,
-                                  1.0 / (OVERSAMPLE * self.fs),
-                                  substeps=max(1, substeps // OVERSAMPLE), bound=_BOUND,
-                                  names=names)
+        response = self.model.simulate(modal_force, 1.0 / (OVERSAMPLE * self.fs),
+                                       substeps=max(1, substeps // OVERSAMPLE), bound=_BOUND)
         return ModalResponse(*(a[::OVERSAMPLE] for a in (response.p, response.v, response.a)))
 
     def simulate(self, force: np.ndarray, noise: float = 0.0, seed: int = 0) -> PhysicalRecord:
@@ -198,9 +211,8 @@ class ReplicaRig:
 
 def replica_rig(model: str = "eq15") -> ReplicaRig:
     """The paper replica: ``"eq15"`` the full extended modal model, ``"eq16"`` direct only."""
-    models = {"eq15": EQ15_TERMS, "eq16": EQ16_TERMS}
+    models = {"eq15": paper_model, "eq16": lambda: paper_model().direct_only()}
     if model not in models:
         raise OptionError(f"unknown replica model {model!r}; expected one of {sorted(models)}")
-    return ReplicaRig(mass=np.array(MASS), c=np.array(DAMPING), k=np.array(STIFFNESS),
-                      terms=models[model], shapes=SHAPES.copy(),
+    return ReplicaRig(model=models[model](), shapes=SHAPES.copy(),
                       shaker_sensor=np.array(SHAKER_SENSOR), fs=WingDesign().fs)
