@@ -268,13 +268,17 @@ def plot_sweep(rows: Sequence[dict], sweep: Sweep, path: Path, methods: Sequence
         values = sorted(values)
     figure, axes = plt.subplots(2, 3, figsize=(13, 7.5), constrained_layout=True)
     colors = plt.get_cmap("tab10")
+    markers = "osD^vP*X"
     for m, method in enumerate(methods):
         x = _positions(values, sweep.scale, m, len(methods))
+        # earlier methods drawn wider, so that methods with identical scores stay visible
+        width = 3.5 - 2.5 * m / max(len(methods) - 1, 1)
         for ax, (key, label, log) in zip(axes.flat, PANELS):
             median, low, high = spread(rows, key, values, method)
             if log:
                 median, low, high = (np.maximum(a, 1e-12) for a in (median, low, high))
-            ax.plot(x, median, marker="o", ms=4, color=colors(m), label=method)
+            ax.plot(x, median, marker=markers[m % len(markers)], ms=3 + width, lw=width,
+                    color=colors(m), label=method, alpha=0.85)
             ax.fill_between(x, low, high, color=colors(m), alpha=0.15, linewidth=0)
             ax.set_ylabel(label)
             ax.set_yscale("log" if log else "linear")
