@@ -13,6 +13,7 @@ import numpy as np
 
 from nlrdm.errors import IntegrationError, OptionError
 from nlrdm.io import ModalRecord
+from nlrdm.leaps import branch_and_bound_search
 from nlrdm.library import (
     Term,
     build_library,
@@ -32,6 +33,8 @@ from nlrdm.transform import band_limit, integrate_fd, response_window
 
 #: Above this many candidates the exact search switches from enumeration to branch and bound.
 MAX_EXHAUSTIVE = 20
+#: Largest model size branch and bound looks for in a large library.
+MAX_TERMS_LARGE = 8
 
 
 @dataclass(frozen=True)
@@ -199,9 +202,7 @@ def search(problem: RegressionProblem) -> SearchResult:
     """The exact structure search: enumeration, or branch and bound for large libraries."""
     if problem.n_candidates <= MAX_EXHAUSTIVE:
         return exhaustive_search(problem)
-    from nlrdm.search import branch_and_bound_search
-
-    return branch_and_bound_search(problem, max_size=8)
+    return branch_and_bound_search(problem, max_size=MAX_TERMS_LARGE)
 
 
 def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (),

@@ -82,3 +82,17 @@ def test_responding_modes_and_validity_range_follow_the_data():
 def test_appropriated_mode_must_be_retained():
     with pytest.raises(OptionError, match="must include"):
         identify(_record(), modes=(2,))
+
+
+def test_large_library_goes_to_branch_and_bound_with_the_same_answer(monkeypatch):
+    """Above MAX_EXHAUSTIVE candidates the exact search is branch and bound, and it agrees."""
+    from nlrdm import identify as pipeline
+
+    record = _record(with_states=False, noise=0.005)
+    options = dict(library="quadratic+cubic", modes=(1, 2), add=["quadratic_damping", "cubic_damping"])
+    enumerated = pipeline.identify(record, **options)
+    assert len(enumerated.problem.names) == 3 + 4 + 2
+    monkeypatch.setattr(pipeline, "MAX_EXHAUSTIVE", 4)
+    leaps = pipeline.identify(record, **options)
+    assert leaps.search.selection.method == "leaps"
+    assert leaps.equation.terms.keys() == enumerated.equation.terms.keys()
