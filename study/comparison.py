@@ -128,6 +128,8 @@ def aggregate(rows: Sequence[dict]) -> dict:
                                              if r["coef_error_direct"] is not None]),
         "coef_error_linear_median": _median([r["coef_error_linear"] for r in ok]),
         "terms_median": _median([len(r["terms"]) for r in ok]),
+        "terms_mean": _mean([float(len(r["terms"])) for r in ok]),
+        "relevant_terms_mean": _mean([float(len(r["relevant"])) for r in rows]),
         "damping_dropped_share": _mean([float(r["forced"].get("c", 1.0) == 0.0) for r in ok]),
         "seconds_median": _median([r["seconds"] for r in rows]),
         "seconds_total": float(sum(r["seconds"] for r in rows)),
@@ -153,12 +155,17 @@ def _simulation_key(row: dict) -> float:
     return row["nmse_simulation"] if row["stable"] and row["error"] is None else np.inf
 
 
-def ranking(rows: Sequence[dict], methods: Sequence[str]) -> list[dict]:
-    """Methods by mean rank of simulation NMSE over datasets (unstable last, ties averaged)."""
+def _equation_key(row: dict) -> float:
+    return row["nmse_equation"] if row["error"] is None else np.inf
+
+
+def ranking(rows: Sequence[dict], methods: Sequence[str], key=_simulation_key) -> list[dict]:
+    """Methods by mean rank over datasets of ``key`` (simulation NMSE, unstable last; ties
+    averaged)."""
     datasets = list(dict.fromkeys(r["dataset"] for r in rows))
     ranks = {m: [] for m in methods}
     for name in datasets:
-        scores = {r["method"]: _simulation_key(r) for r in rows if r["dataset"] == name}
+        scores = {r["method"]: key(r) for r in rows if r["dataset"] == name}
         values = rankdata([scores[m] for m in methods])
         for m, value in zip(methods, values):
             ranks[m].append(float(value))
@@ -171,6 +178,22 @@ def agreement(rows: Sequence[dict], method: str, reference: str = "exhaustive") 
     chosen = {r["dataset"]: set(r["terms"]) for r in _by(rows, reference)}
     mine = _by(rows, method)
     return float(np.mean([set(r["terms"]) == chosen[r["dataset"]] for r in mine]))
+
+
+def disagreements(rows: Sequence[dict], method: str, reference: str = "exhaustive") -> dict:
+    """Where ``method`` chose other terms than ``reference``: how often larger, better, stable.
+
+    Returns counts over those datasets: ``datasets``, ``more_terms``, ``lower_equation_nmse``,
+    ``lower_simulation_nmse`` (unstable counts as worse than anything).
+    """
+    chosen = {r["dataset"]: r for r in _by(rows, reference)}
+    differ = [(r, chosen[r["dataset"]]) for r in _by(rows, method)
+              if set(r["terms"]) != set(chosen[r["dataset"]]["terms"])]
+    return {"datasets": len(differ),
+            "more_terms": sum(len(r["terms"]) > len(e["terms"]) for r, e in differ),
+            "lower_equation_nmse": sum(_equation_key(r) < _equation_key(e) for r, e in differ),
+            "lower_simulation_nmse": sum(_simulation_key(r) < _simulation_key(e)
+                                         for r, e in differ)}
 
 
 def summarize(rows: Sequence[dict], sweep_rows: Sequence[dict], plan: Plan) -> dict:
@@ -201,13 +224,15 @@ def summarize(rows: Sequence[dict], sweep_rows: Sequence[dict], plan: Plan) -> d
                                             for m in present if m in SWEEP_METHODS}
                                    for v in values}}
     methods = {m: {**aggregate(_by(rows, m)),
-                   "same_terms_as_exhaustive": agreement(rows, m)} for m in present}
+                   "same_terms_as_exhaustive": agreement(rows, m),
+                   "where_different": disagreements(rows, m)} for m in present}
     damping_split = {m: {"dropped": _median([_simulation_key(r) for r in _by(rows, m)
                                              if r["error"] is None and r["forced"]["c"] == 0.0]),
                          "kept": _median([_simulation_key(r) for r in _by(rows, m)
                                           if r["error"] is None and r["forced"]["c"] != 0.0])}
                      for m in present}
-    return {"methods": methods, "ranking": ranking(rows, present), "datasets": groups,
+    return {"methods": methods, "ranking": ranking(rows, present),
+            "ranking_equation": ranking(rows, present, _equation_key), "datasets": groups,
             "damping_split": damping_split,
             "sweeps": sweeps,
             "rules": {"seeds": list(plan.seeds), "sweep_seeds": list(plan.sweep_seeds),
@@ -380,10 +405,29 @@ def _overall(results: dict) -> list[str]:
         f"({', '.join(leaders)}{', tied' if len(leaders) > 1 else ''}) and the worst "
         f"{ranking[-1]['mean_rank']:.2f} ({worst}); the exhaustive search places {place} of "
         f"{len(ranking)}. Median simulation NMSE: {medians}.",
+        _equation_sentence(results),
         f"How often each method chose exactly the exhaustive search's terms: {agree}. Where they "
         "agree the scores are identical (same refit on the same half), so the differences in the "
         "tables come from the remaining datasets only.",
+        "Where a method chose differently from the exhaustive search (datasets; of them with more "
+        "terms / lower validation equation NMSE / lower simulation NMSE): "
+        + "; ".join(f"{m} {d['datasets']} ({d['more_terms']} / {d['lower_equation_nmse']} / "
+                    f"{d['lower_simulation_nmse']})"
+                    for m, d in ((m, methods[m]["where_different"]) for m in methods
+                                 if m != "exhaustive") if d["datasets"]) + ".",
     ]
+
+
+def _equation_sentence(results: dict) -> str:
+    order = [e["method"] for e in results["ranking_equation"]]
+    ranks = {e["method"]: e["mean_rank"] for e in results["ranking_equation"]}
+    terms = ", ".join(f"{m} {results['methods'][m]['terms_mean']:.2f}" for m in order
+                      if results["methods"][m]["terms_mean"] is not None)
+    return (f"By validation equation error the order is "
+            f"{', '.join(f'{m} ({ranks[m]:.2f})' for m in order)}. The shared rule takes the "
+            "smallest model within the tolerance of the best validation NMSE, so a path that offers "
+            "a larger model with a marginally lower error ranks above the exhaustive search's "
+            f"smallest acceptable model on this score; mean number of nonlinear terms: {terms}.")
 
 
 def _per_dataset(results: dict) -> list[str]:
@@ -397,15 +441,26 @@ def _per_dataset(results: dict) -> list[str]:
         best = min(stable, key=stable.get)
         tied = [m for m, s in stable.items() if s <= stable[best] * (1 + TIE)]
         worst = max(scores, key=lambda m: np.inf if scores[m] is None else scores[m])
-        recall = {m: a["recall_mean"] for m, a in group["methods"].items()}
+        recall = {m: a["recall_mean"] for m, a in group["methods"].items()
+                  if a["recall_mean"] is not None}
         text = (f"{name}: lowest median simulation NMSE {_pct(stable[best])} "
-                f"({', '.join(tied)}{' tied' if len(tied) > 1 else ''}); worst {worst} "
-                f"({_pct(scores[worst])}")
-        if scores[worst] is not None and stable[best] > 0:
-            text += f", {scores[worst] / stable[best]:.3g} times the best"
-        text += (f"). Mean recall ranges from {min(v for v in recall.values() if v is not None):.2f}"
-                 f" to {max(v for v in recall.values() if v is not None):.2f}; exhaustive "
-                 f"{_num(recall['exhaustive'])}.")
+                f"({', '.join(tied)}{' tied' if len(tied) > 1 else ''})")
+        spread_ok = scores[worst] is not None and scores[worst] <= stable[best] * (1 + 5 * TIE)
+        if worst in tied or spread_ok:
+            text += f"; every method within {100 * (1 + 5 * TIE) - 100:.0f} % of it"
+        else:
+            text += f"; worst {worst} ({_pct(scores[worst])}"
+            if scores[worst] is not None and stable[best] > 0:
+                text += f", {scores[worst] / stable[best]:.3g} times the best"
+            text += ")"
+        text += (f". Mean recall from {min(recall.values()):.2f} to {max(recall.values()):.2f};"
+                 f" exhaustive {_num(recall.get('exhaustive'))}.")
+        if stable[best] > 5.0 and min(recall.values()) > 0.99:
+            missing = group["relevant_outside_library"]
+            text += (" Every method recovered every relevant term of the library, yet the "
+                     "simulation error stays above 5 %: " +
+                     (f"relevant terms outside the library ({', '.join(missing)}) are missing from "
+                      "every model." if missing else "it does not come from the choice of terms."))
         sentences.append(text)
     return sentences
 
@@ -480,7 +535,10 @@ def _sweep_sentences(results: dict) -> list[str]:
                 parts.append(f"at {value} no method could be run ({_first_error(point)})")
                 continue
             top, bottom = max(recall.values()), min(recall.values())
-            if top - bottom < 1e-9:
+            relevant = point["exhaustive"]["relevant_terms_mean"] if "exhaustive" in point else None
+            if relevant == 0.0:
+                part = f"at {value} no true term stands above the noise (recall is vacuous)"
+            elif top - bottom < 1e-9:
                 part = f"at {value} every method's mean recall is {top:.2f}"
             else:
                 best_recall = [m for m, r in recall.items() if r >= top - 1e-9]
@@ -491,6 +549,8 @@ def _sweep_sentences(results: dict) -> list[str]:
                 best = [m for m, v in stable.items() if v <= low * (1 + TIE)]
                 part += (f", the lowest median simulation NMSE {_pct(low)} ({', '.join(best)}"
                          f"{' tied' if len(best) > 1 else ''})")
+                if "exhaustive" in sim and "exhaustive" not in best:
+                    part += f", exhaustive {_pct(sim['exhaustive'])}"
             unstable = [m for m, a in point.items() if (a["stable_share"] or 0.0) < 1.0]
             if unstable:
                 part += f"; not always stable: {', '.join(unstable)}"
