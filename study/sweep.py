@@ -285,7 +285,8 @@ def plot_sweep(rows: Sequence[dict], sweep: Sweep, path: Path, methods: Sequence
     for ax in axes.flat:
         ax.set_xlabel(sweep.label)
         if sweep.scale == "category":
-            ax.set_xticks(range(len(values)), [str(v) for v in values])
+            ax.set_xticks(range(len(values)), [str(v).replace("+", "+\n") for v in values],
+                          fontsize=8)
         else:
             ax.set_xscale(sweep.scale)
         ax.grid(True, alpha=0.3)
