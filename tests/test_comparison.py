@@ -16,7 +16,8 @@ def _row(method, dataset, sim, stable=True, terms=("p1^3",), recall=1.0, seconds
     return {"method": method, "dataset": dataset, "nmse_simulation": sim if stable else None,
             "stable": stable, "error": None, "nmse_equation": 0.1, "precision": 1.0,
             "recall": recall, "coef_error_direct": 0.01, "coef_error_linear": 0.001,
-            "terms": terms, "seconds": seconds, "max_correlation": 0.9, "relevant": ["p1^3"],
+            "terms": terms, "seconds": seconds, "forced": {"c": 1.0, "k": 1.0},
+            "max_correlation": 0.9, "relevant": ["p1^3"],
             "relevant_outside_library": [], "settings": {"rig": "replica", "mode": 1, "seed": 0}}
 
 
