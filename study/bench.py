@@ -529,7 +529,8 @@ def bench_simulation(quick: bool = False) -> list[dict]:
     rows.append({"method": "reference check: solve_ivp DOP853 rtol=1e-12 vs RK4 substeps=64",
                  "models": 1, "steps": steps, "seconds": None, "cpu_seconds": None,
                  "error": check})
-    return rows + bench_batch(simulation_case(), 100 if quick else 1000, 1 if quick else 3)
+    return rows + bench_batch(simulation_case(SIM_SAMPLES), 100 if quick else 1000,
+                              1 if quick else 3)
 
 
 def _simulation_row(method: str, steps: int, found: dict) -> dict:

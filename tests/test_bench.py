@@ -1,0 +1,69 @@
+"""Tests of study.bench's simulation and identify sections: JSON rows and correctness, no timing."""
+
+import numpy as np
+import pytest
+
+from study import bench
+
+SIMULATION_KEYS = {"method", "models", "steps", "seconds", "error"}
+
+
+@pytest.fixture(scope="module")
+def small_simulation_rows():
+    """``bench_simulation(quick=True)`` on a 512-sample equation and a 2,048-sample batch."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(bench, "SIM_QUICK_SAMPLES", 512)
+        patch.setattr(bench, "SIM_SAMPLES", 2_048)
+        return bench.bench_simulation(quick=True)
+
+
+def test_simulation_rows_have_the_json_keys(small_simulation_rows):
+    assert all(SIMULATION_KEYS <= set(row) for row in small_simulation_rows)
+    methods = [row["method"] for row in small_simulation_rows]
+    assert methods[0].startswith("compiled RK4")
+    assert any(m.startswith("solve_ivp RK45") for m in methods)
+    assert any(m.startswith("solve_ivp DOP853") for m in methods)
+    assert [row["models"] for row in small_simulation_rows][-2:] == [100, 100]
+
+
+def test_every_integrator_reaches_the_stated_error_of_the_fine_reference(small_simulation_rows):
+    timed = [row for row in small_simulation_rows if row["models"] == 1]
+    assert all(row["error"] <= bench.SIM_TARGET_ERROR for row in timed)
+
+
+def test_compiled_rk4_agrees_with_solve_ivp_dop853_to_the_stated_error():
+    """Independent check: scipy's DOP853 at rtol 1e-11 against the compiled RK4 at 4 substeps."""
+    case = bench.simulation_case(1_024)
+    compiled = bench.compiled_response(case, 4)
+    ivp, _ = bench.ivp_response(case, "DOP853", 1e-11)
+    assert bench.relative_error(compiled, ivp) <= bench.SIM_TARGET_ERROR
+    assert np.max(np.abs(compiled)) > 1e-4  # a real response, not rest
+
+
+def test_fine_reference_matches_solve_ivp_at_tight_tolerance(small_simulation_rows):
+    check = [row for row in small_simulation_rows if row["seconds"] is None]
+    assert len(check) == 1
+    assert check[0]["error"] <= 0.01 * bench.SIM_TARGET_ERROR
+
+
+def test_batch_equals_the_loop_of_single_simulations(small_simulation_rows):
+    batch = [row for row in small_simulation_rows if row["models"] > 1]
+    assert all(row["identical"] for row in batch)
+    assert batch[0]["error"] == batch[1]["error"]
+
+
+def test_print_bench_and_section_include_the_simulation_table(small_simulation_rows, monkeypatch):
+    monkeypatch.setattr(bench, "SECTIONS", {"simulation": lambda quick: small_simulation_rows})
+    monkeypatch.setattr(bench, "run_rule_check", lambda **_: {"cases": 0, "default": [0, 0],
+                                                              "rates": []})
+    text, numbers = bench.bench_section(quick=True)
+    assert "Simulation of one modal equation" in text
+    assert "re-scored by simulation error" in text
+    assert numbers["simulation"] == small_simulation_rows
+
+
+def test_identify_rows_recover_the_bench_equation_with_both_libraries():
+    rows = bench.bench_identify(quick=True)
+    assert [row["library"] for row in rows] == ["cubic", "quadratic+cubic"]
+    assert [row["subsets"] for row in rows] == [2**10, 2**16]
+    assert all(set(row["chosen"]) == {"p1^3", "p1^2*p2"} for row in rows)
