@@ -1,8 +1,8 @@
 """Speed, measured side by side in one run (issue 7), and the check of the search's selection rule.
 
 ``python -m study bench [--json]`` calls :func:`main`. Each section of the benchmark is one function
-in :data:`SECTIONS` returning a list of JSON rows; the simulation benchmark goes in as
-``SECTIONS["simulation"]``.
+in :data:`SECTIONS` returning a list of JSON rows: ``exhaustive``, ``branch_and_bound``,
+``simulation`` (:func:`bench_simulation`) and ``identify`` (:func:`bench_identify`).
 
 The exhaustive search is timed against
 
@@ -17,6 +17,12 @@ loop 4x slower, and the fast search does not use BLAS after the Gram build.
 
 Data: known sparse modal equations (:func:`sparse_problem`) on smooth decaying three-mode
 responses, so the answers can also be checked against the truth.
+
+The compiled simulation (:mod:`nlrdm.simulate`) is timed on one modal equation of the paper's
+mode 1 (:func:`simulation_case`) against scipy's ``solve_ivp`` (RK45, DOP853) with a plain Python
+right-hand side, each brought to the same error against one fine reference; then the best
+subsets of an exhaustive search re-scored by simulation error, in one batch call against a loop.
+``identify`` measures what the search's speed buys one call of :func:`nlrdm.identify.identify`.
 """
 
 from __future__ import annotations
