@@ -715,22 +715,10 @@ def print_bench(result: dict) -> str:
     """The text ``python -m study bench`` prints: the tables, ratios, the extrapolation said."""
     machine = result.get("machine", {})
     lines = [f"Machine: {machine.get('cores')} cores, {machine.get('threads')} numba threads, load "
-             f"average (1, 5, 15 min) {machine.get('load_average')}; seconds are wall clock, "
-             "cpu s this process's CPU time (all threads)", "",
-             "Exhaustive search (c, k always in; seconds = median of repeats, Gram build included)",
-             f"{'n':>3} {'N':>6} {'subsets':>9} {'seconds':>9} {'cpu s':>8} {'subsets/s':>10} "
-             f"{'plain loop s*':>13} {'x loop':>9} {'mlxtend s':>9} {'x mlxtend':>9} identical"]
-    for row in result.get("exhaustive", []):
-        mlx = row["mlxtend_seconds"]
-        lines.append(
-            f"{row['n_terms']:>3} {row['n_samples']:>6} {row['subsets']:>9} "
-            f"{row['seconds']:>9.4f} {row['cpu_seconds']:>8.4f} "
-            f"{row['subsets'] / row['seconds']:>10.3g} "
-            f"{row['naive_seconds']:>13.4g} {row['naive_seconds'] / row['seconds']:>9.3g} "
-            + (f"{mlx:>9.3f} {mlx / row['seconds']:>9.3g}" if mlx else f"{'-':>9} {'-':>9}")
-            + f" {row['identical']}")
-    lines.append("* plain loop: numpy.linalg.lstsq per subset, timed on the sampled subsets "
-                 "(naive_extrapolated_from) and extrapolated to all of them.")
+             f"average (1, 5, 15 min) {machine.get('load_average_start')} at the start, "
+             f"{machine.get('load_average')} at the end; seconds are wall clock, cpu s this "
+             "process's CPU time (all threads)"]
+    lines += _exhaustive_lines(result.get("exhaustive", []))
     if result.get("branch_and_bound"):
         lines += ["", "Branch and bound (leaps and bounds on the training RSS, 5 kept per size)",
                   f"{'n':>3} {'max size':>8} {'scored':>8} {'in space':>12} {'seconds':>8} chosen"]
@@ -741,6 +729,28 @@ def print_bench(result: dict) -> str:
     lines += _simulation_lines(result.get("simulation", []))
     lines += _identify_lines(result.get("identify", []))
     return "\n".join(lines)
+
+
+def _exhaustive_lines(rows: list[dict]) -> list[str]:
+    """The exhaustive-search table: the fast search against the plain loop and mlxtend."""
+    if not rows:
+        return []
+    lines = ["", "Exhaustive search (c, k always in; seconds = median of repeats, Gram build "
+             "included)",
+             f"{'n':>3} {'N':>6} {'subsets':>9} {'seconds':>9} {'cpu s':>8} {'subsets/s':>10} "
+             f"{'plain loop s*':>13} {'x loop':>9} {'mlxtend s':>9} {'x mlxtend':>9} identical"]
+    for row in rows:
+        mlx = row["mlxtend_seconds"]
+        lines.append(
+            f"{row['n_terms']:>3} {row['n_samples']:>6} {row['subsets']:>9} "
+            f"{row['seconds']:>9.4f} {row['cpu_seconds']:>8.4f} "
+            f"{row['subsets'] / row['seconds']:>10.3g} "
+            f"{row['naive_seconds']:>13.4g} {row['naive_seconds'] / row['seconds']:>9.3g} "
+            + (f"{mlx:>9.3f} {mlx / row['seconds']:>9.3g}" if mlx else f"{'-':>9} {'-':>9}")
+            + f" {row['identical']}")
+    lines.append("* plain loop: numpy.linalg.lstsq per subset, timed on the sampled subsets "
+                 "(naive_extrapolated_from) and extrapolated to all of them.")
+    return lines
 
 
 def _simulation_lines(rows: list[dict]) -> list[str]:
