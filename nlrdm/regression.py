@@ -53,6 +53,8 @@ def split_half(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """
     if n_samples < 4:
         raise IdentificationError(f"too few samples to split in halves: {n_samples}")
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise OptionError(f"the split seed must be a non-negative integer, got {seed!r}")
     order = np.random.default_rng(seed).permutation(n_samples)
     half = n_samples // 2
     return np.sort(order[:half]), np.sort(order[half:])

@@ -96,3 +96,11 @@ def test_large_library_goes_to_branch_and_bound_with_the_same_answer(monkeypatch
     leaps = pipeline.identify(record, **options)
     assert leaps.search.selection.method == "leaps"
     assert leaps.equation.terms.keys() == enumerated.equation.terms.keys()
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, True, "3"])
+def test_a_bad_split_seed_is_an_option_error(seed):
+    from nlrdm.regression import split_half
+
+    with pytest.raises(OptionError, match="seed"):
+        split_half(100, seed)
