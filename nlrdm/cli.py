@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -20,6 +21,7 @@ from nlrdm.records import check_band, check_decayed
 if TYPE_CHECKING:  # the command line imports the heavy modules only when a command needs them
     from nlrdm.identify import Identification
     from nlrdm.modal import ModalModel
+    from nlrdm.model import ModalEquation
     from nlrdm.regression import RegressionProblem
 
 EXIT_USER_ERROR = 2
@@ -53,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     identify.add_argument("--modes", type=_mode_list, help="retained nonlinear modes, e.g. 1,2,3")
     identify.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                           help="integration band (Hz)")
-    identify.add_argument("--seed", type=int, default=0, help="seed of the random half split")
+    identify.add_argument("--seed", type=_seed, default=0, help="seed of the random half split")
     identify.add_argument("--out", help="save the identified equation (JSON) here")
     identify.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -61,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     diagnose.add_argument("record", help="modal record, or physical record with --modal")
     diagnose.add_argument("--model", required=True, help="identified equation (JSON)")
     diagnose.add_argument("--modal", help="modal model (JSON) for a physical record")
-    diagnose.add_argument("--seed", type=int, help="seed of the split (default: the model's)")
+    diagnose.add_argument("--seed", type=_seed, help="seed of the split (default: the model's)")
     diagnose.add_argument("--plots", help="write diagnostic figures into this folder")
     diagnose.add_argument("--json", action="store_true", help="print the diagnosis as JSON")
     return parser
@@ -72,6 +74,16 @@ def _mode_list(text: str) -> tuple[int, ...]:
         return tuple(int(part) for part in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a list of mode numbers: {text!r}") from None
+
+
+def _seed(text: str) -> int:
+    try:
+        seed = int(text)
+    except ValueError:
+        seed = -1
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"not a seed (an integer >= 0): {text!r}")
+    return seed
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -170,11 +182,11 @@ def _identification_payload(result: Identification) -> dict:
                        "subsets": search.subsets, "seconds": search.seconds, "rule": search.rule}}
 
 
-def _check_modes(modes: Sequence[int] | None, record: ModalRecord) -> None:
+def _check_modes(modes: Sequence[int] | None, record: ModalRecord, label: str = "--modes") -> None:
     n_modes = record.mass.shape[0]
     outside = [m for m in modes or () if not 1 <= m <= n_modes]
     if outside:
-        raise OptionError(f"--modes {outside[0]} is outside the record's modes 1..{n_modes}")
+        raise OptionError(f"{label} {outside[0]} is outside the record's modes 1..{n_modes}")
 
 
 def _check_library(problem: RegressionProblem) -> None:
@@ -192,22 +204,71 @@ def _scores(validation: dict) -> str:
 
 def _diagnose(args: argparse.Namespace) -> int:
     from nlrdm.diagnose import diagnose
-    from nlrdm.model import ModalEquation, load_json
 
     inputs = [args.record, args.model] + ([args.modal] if args.modal else [])
     if args.plots:
         guard_output(args.plots, inputs)
-    obj = load_json(args.model)
-    try:
-        equation = ModalEquation.from_dict(obj)
-    except RecordError as error:
-        raise RecordError(f"{args.model}: {error}") from None
+    equation = _load_equation(args.model)
     record = _modal_record(args.record, args.modal, equation.mode)
+    _check_model_settings(args.model, equation.extra, record)
     _warn_if_ringing(args.record, record)
-    seed = args.seed if args.seed is not None else int(equation.extra.get("seed", 0))
+    seed = args.seed if args.seed is not None else equation.extra.get("seed", 0)
     report = diagnose(record, equation, seed=seed, plots=args.plots)
     _print(args, report.to_dict(), report.summary())
     return 0
+
+
+def _load_equation(path: str) -> ModalEquation:
+    from nlrdm.model import ModalEquation, load_json
+
+    obj = load_json(path)
+    try:
+        equation = ModalEquation.from_dict(obj)
+    except (RecordError, OptionError) as error:
+        raise type(error)(f"{path}: {error}") from None
+    numbers = {"mass": equation.mass, "c": equation.c, "k": equation.k, **equation.terms}
+    bad = [name for name, value in numbers.items() if not math.isfinite(value)]
+    if bad:
+        raise RecordError(f"{path}: the coefficient of {bad[0]} is {numbers[bad[0]]}")
+    _check_term_names(path, [*equation.terms, *equation.library])
+    return equation
+
+
+def _check_term_names(path: str, names: list) -> None:
+    from nlrdm.library import parse_term
+
+    for name in names:
+        if not isinstance(name, str):
+            raise RecordError(f"{path}: the term {name!r} is not a term name")
+        try:
+            parse_term(name)
+        except OptionError as error:
+            raise OptionError(f"{path}: {error}") from None
+
+
+def _check_model_settings(path: str, extra: dict, record: ModalRecord) -> None:
+    """The identification settings a model file records, which the diagnosis reuses."""
+    seed, band, modes, start = (extra.get(key) for key in ("seed", "band_hz", "modes", "start"))
+    if seed is not None and not (_is_integer(seed) and seed >= 0):
+        raise RecordError(f"{path}: 'seed' {seed!r} is not an integer >= 0")
+    if start is not None and not _is_number(start):
+        raise RecordError(f"{path}: 'start' {start!r} is not a time (s)")
+    if band is not None:
+        if not (isinstance(band, list) and len(band) == 2 and all(map(_is_number, band))):
+            raise RecordError(f"{path}: 'band_hz' {band!r} is not two frequencies (Hz)")
+        check_band(record, tuple(band))
+    if modes is not None:
+        if not (isinstance(modes, list) and all(map(_is_integer, modes))):
+            raise RecordError(f"{path}: 'modes' {modes!r} is not a list of mode numbers")
+        _check_modes(modes, record, f"{path}: 'modes'")
+
+
+def _is_integer(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 if __name__ == "__main__":  # pragma: no cover

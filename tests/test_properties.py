@@ -9,18 +9,24 @@ Hypothesis draws the systems (derandomized, so every run sees the same examples)
 * random regression problems with a sparse exact truth — :func:`nlrdm.search.exhaustive_search`
   must return it.
 
+and through the command line: any JSON in a model file (``nlrdm diagnose --model``) or a modal
+model file (``nlrdm identify --modal``) gives a result or a one-line error, never a traceback.
 The readers' "arbitrary bytes never crash" property lives in ``tests/test_io.py``.
 """
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from nlrdm.cli import main
 from nlrdm.errors import IntegrationError
 from nlrdm.identify import identify
-from nlrdm.io import ModalRecord
+from nlrdm.io import ModalRecord, write_modal
 from nlrdm.library import build_library, encode, evaluate
 from nlrdm.regression import RegressionProblem, split_half
 from nlrdm.search import exhaustive_search
@@ -123,3 +129,67 @@ def test_exhaustive_search_recovers_a_noise_free_sparse_truth(case):
         np.testing.assert_allclose(selection.coefficients[name], value, rtol=1e-6)
     np.testing.assert_allclose([selection.forced["c"], selection.forced["k"]], [1.5, -0.7],
                                rtol=1e-6)
+
+
+# ---------------------------------------------------------------------------- the command line
+
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-5, 5) | st.floats(allow_nan=False, allow_infinity=False)
+    | st.text(max_size=6),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
+    max_leaves=6)
+
+
+@pytest.fixture(scope="module")
+def command_line_inputs(tmp_path_factory):
+    """A two-mode modal record, the same record as physical (identity shapes), and its model."""
+    from tests.test_cli_errors import _modal_model
+    from tests.test_identify import _record
+
+    folder = tmp_path_factory.mktemp("cli")
+    record = _record(with_states=False, noise=0.005)
+    write_modal(folder / "modal.npz", record)
+    np.savez(folder / "physical.npz", t=record.t, force=record.force, accel=record.accel,
+             shaker_sensor=np.array([0, 1]))
+    assert main(["identify", str(folder / "modal.npz"), "--modes", "1,2", "--out",
+                 str(folder / "model.json")]) == 0
+    return {"folder": folder, "model": json.loads((folder / "model.json").read_text()),
+            "modal_model": _modal_model()}
+
+
+def _exit_cleanly(argv: list[str], capsys) -> None:
+    status = main(argv)
+    captured = capsys.readouterr()
+    if status != 0:
+        assert status == 2 and captured.out == ""
+        lines = captured.err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("nlrdm: error:"), captured.err
+
+
+@settings(PROPERTY, max_examples=15, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(key=st.sampled_from(["mode", "mass", "c", "k", "terms", "library", "band_hz", "seed",
+                            "modes", "start", None]), value=JSON_VALUES)
+def test_any_model_file_gives_a_diagnosis_or_one_line(command_line_inputs, capsys, key, value):
+    """A model file with one field replaced by any JSON value (or the whole file by it)."""
+    folder = command_line_inputs["folder"]
+    model = value if key is None else {**command_line_inputs["model"], key: value}
+    (folder / "fuzzed.json").write_text(json.dumps(model))
+    _exit_cleanly(["diagnose", str(folder / "modal.npz"), "--model", str(folder / "fuzzed.json"),
+                   "--json"], capsys)
+
+
+@settings(PROPERTY, max_examples=25, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(key=st.sampled_from(["frequency_hz", "damping_ratio", "modal_mass", "shape",
+                            "shape_at_shakers", "appropriation", "nonlinear", None]),
+       value=JSON_VALUES)
+def test_any_modal_model_file_gives_a_model_or_one_line(command_line_inputs, capsys, key, value):
+    """A modal model with one field of mode 1 replaced by any JSON value (or the whole file)."""
+    folder = command_line_inputs["folder"]
+    model = command_line_inputs["modal_model"]
+    if key is not None:
+        modes = [{**model["modes"][0], key: value}, model["modes"][1]]
+        model = {"modes": modes}
+    (folder / "fuzzed_modal.json").write_text(json.dumps(model if key is not None else value))
+    _exit_cleanly(["identify", str(folder / "physical.npz"), "--modal",
+                   str(folder / "fuzzed_modal.json"), "--mode", "1", "--modes", "1,2", "--json"],
+                  capsys)
