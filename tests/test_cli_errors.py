@@ -258,6 +258,29 @@ def test_diagnose_command_refuses_bad_inputs(argv, message, files, model_json, c
     assert model_json.read_bytes() == before
 
 
+MODEL_CHANGES = [
+    ({"seed": -1}, "'seed' -1 is not an integer >= 0"),
+    ({"band_hz": [5.0]}, "'band_hz' [5.0] is not two frequencies (hz)"),
+    ({"band_hz": [5.0, 900.0]}, "<= 512 hz (nyquist)"),
+    ({"modes": [1, 4]}, "'modes' 4 is outside the record's modes 1..2"),
+    ({"terms": {"p1^3": None}}, "malformed value"),
+    ({"library": ["p1^3", 7]}, "the term 7 is not a term name"),
+    ({"library": ["p1^3", "q1"]}, "q1"),
+    ({"mass": -2.0}, "modal mass must be positive"),
+]
+
+
+@pytest.mark.parametrize("change, message", MODEL_CHANGES, ids=[m for _, m in MODEL_CHANGES])
+def test_diagnose_refuses_a_model_file_with_a_bad_value(change, message, files, model_json,
+                                                        capsys, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("bad_model")
+    bad = folder / "model.json"
+    bad.write_text(json.dumps({**json.loads(model_json.read_text()), **change}))
+    out_dir = tmp_path_factory.mktemp("plots")
+    _refused(["diagnose", str(files["good"]), "--model", str(bad), "--plots", str(out_dir / "p"),
+              "--json"], capsys, message, folder, out_dir)
+
+
 def test_response_not_decayed_warns_once_and_still_identifies(files, capsys, tmp_path):
     """The record stops 0.5 s after the burst: the mode still rings (integration leaks)."""
     out = tmp_path / "model.json"
