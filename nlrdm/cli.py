@@ -13,6 +13,8 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from nlrdm.errors import IdentificationError, NlrdmError, OptionError, RecordError
 from nlrdm.io import ModalRecord, guard_output, json_text, read_record, write_json
 from nlrdm.library import EFFECTS, LIBRARIES
@@ -138,7 +140,8 @@ def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalR
     if mode is None:
         raise OptionError(f"{path} is a physical record: say which mode was appropriated with --mode")
     model = _load_modal_model(modal_path)
-    return to_modal(record, model.shapes, model.shapes_at_shakers, model.modal_mass, mode)
+    transformed = to_modal(record, model.shapes, model.shapes_at_shakers, model.modal_mass, mode)
+    return dataclasses.replace(transformed, source=f"{path} with {modal_path}")
 
 
 def _load_modal_model(path: str) -> ModalModel:
@@ -147,9 +150,14 @@ def _load_modal_model(path: str) -> ModalModel:
 
     obj = load_json(path)
     try:
-        return ModalModel.from_dict(obj)
+        model = ModalModel.from_dict(obj)
     except RecordError as error:
         raise RecordError(f"{path}: {error}") from None
+    bad = np.flatnonzero(~(model.modal_mass > 0))
+    if bad.size:
+        raise RecordError(f"{path}: 'modal_mass' of mode {bad[0] + 1} is "
+                          f"{model.modal_mass[bad[0]]}, must be > 0")
+    return model
 
 
 def _identify(args: argparse.Namespace) -> int:
