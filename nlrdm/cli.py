@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from nlrdm.errors import IdentificationError, NlrdmError, OptionError, RecordError
+from nlrdm.errors import NlrdmError, OptionError, RecordError
 from nlrdm.io import ModalRecord, guard_output, json_text, read_record, write_json
 from nlrdm.library import EFFECTS, LIBRARIES
 from nlrdm.records import check_band, check_decayed
@@ -24,7 +24,6 @@ if TYPE_CHECKING:  # the command line imports the heavy modules only when a comm
     from nlrdm.identify import Identification
     from nlrdm.modal import ModalModel
     from nlrdm.model import ModalEquation
-    from nlrdm.regression import RegressionProblem
 
 EXIT_USER_ERROR = 2
 
@@ -169,11 +168,9 @@ def _identify(args: argparse.Namespace) -> int:
     record = _modal_record(args.record, args.modal, args.mode)
     band = tuple(args.band) if args.band else default_band(record)
     check_band(record, band)
-    _check_modes(args.modes, record)
     _warn_if_ringing(args.record, record)
     result = identify(record, library=args.library, add=args.add, modes=args.modes,
                       seed=args.seed, band_hz=band)
-    _check_library(result.problem)
     payload = _identification_payload(result)
     if args.out:
         write_json(args.out, payload)
@@ -183,11 +180,7 @@ def _identify(args: argparse.Namespace) -> int:
 
 def _identification_payload(result: Identification) -> dict:
     """The identified equation's JSON (DESIGN.md) and the search's best model per size."""
-    search = result.search
-    return {**result.equation.to_dict(),
-            "search": {"best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
-                                         for b in search.best_per_size],
-                       "subsets": search.subsets, "seconds": search.seconds, "rule": search.rule}}
+    return {**result.equation.to_dict(), "search": result.search.summary()}
 
 
 def _check_modes(modes: Sequence[int] | None, record: ModalRecord, label: str = "--modes") -> None:
@@ -195,14 +188,6 @@ def _check_modes(modes: Sequence[int] | None, record: ModalRecord, label: str = 
     outside = [m for m in modes or () if not 1 <= m <= n_modes]
     if outside:
         raise OptionError(f"{label} {outside[0]} is outside the record's modes 1..{n_modes}")
-
-
-def _check_library(problem: RegressionProblem) -> None:
-    """Refuse a library whose terms are collinear on the data (the search would skip them)."""
-    try:
-        problem.fit(tuple(range(problem.n_candidates)))
-    except IdentificationError as error:
-        raise IdentificationError(f"the candidate library is rank deficient: {error}") from None
 
 
 def _scores(validation: dict) -> str:

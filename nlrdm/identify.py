@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nlrdm.errors import IntegrationError, OptionError
+from nlrdm.errors import IdentificationError, IntegrationError, OptionError
 from nlrdm.io import ModalRecord
 from nlrdm.leaps import branch_and_bound_search
 from nlrdm.library import (
@@ -26,6 +26,7 @@ from nlrdm.library import (
     parse_term,
 )
 from nlrdm.model import ModalEquation
+from nlrdm.records import check_band
 from nlrdm.regression import RegressionProblem, Selection, nmse, split_half
 from nlrdm.search import SearchResult, exhaustive_search
 from nlrdm.simulate import simulate_equation
@@ -124,6 +125,7 @@ def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None
         half its peak (the ramp-up is left out, as in the paper).
     """
     band = band_hz or default_band(record)
+    check_band(record, band)
     dt = record.t[1] - record.t[0]
     if record.disp is not None and record.vel is not None:
         p, v = record.disp, record.vel
@@ -232,11 +234,10 @@ def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (
     for name in add:
         effect(name)
     states = modal_states(record, band_hz, start)
-    modes = tuple(sorted(set(modes))) if modes else responding_modes(states, record.mode)
-    if record.mode not in modes:
-        raise OptionError(f"the retained modes {modes} must include the appropriated mode {record.mode}")
+    modes = _retained(modes, states, record)
     terms = candidate_terms(record, states, library, add, modes, seed, params)
     problem = regression_problem(record, states, terms, seed)
+    check_library(problem)
     result = search(problem)
     simulated, validation = simulation_scores(record, states, problem, result.selection)
     equation = ModalEquation(
@@ -250,6 +251,32 @@ def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (
         validity=validity_range(states, terms, modes),
         extra={"band_hz": list(states.band_hz), "seed": seed, "modes": list(modes)})
     return Identification(equation, problem, result, states, simulated)
+
+
+def _retained(modes: Sequence[int] | None, states: ModalStates, record: ModalRecord) -> tuple[int, ...]:
+    """The retained nonlinear modes: checked if given, else the responding ones."""
+    if not modes:
+        return responding_modes(states, record.mode)
+    modes = tuple(sorted(set(modes)))
+    n_modes = record.mass.shape[0]
+    outside = [m for m in modes if not 1 <= m <= n_modes]
+    if outside:
+        raise OptionError(f"retained mode {outside[0]} is outside the record's modes 1..{n_modes}")
+    if record.mode not in modes:
+        raise OptionError(f"the retained modes {modes} must include the appropriated mode {record.mode}")
+    return modes
+
+
+def check_library(problem: RegressionProblem) -> None:
+    """Refuse a library whose terms are collinear on the data, naming them.
+
+    The search would skip every subset holding them; a user should rather hear which terms
+    cannot be told apart (e.g. ``p2^3`` and ``p2`` when mode 2 barely moves).
+    """
+    try:
+        problem.fit(tuple(range(problem.n_candidates)))
+    except IdentificationError as error:
+        raise IdentificationError(f"the candidate library is rank deficient: {error}") from None
 
 
 def simulation_scores(record: ModalRecord, states: ModalStates, problem: RegressionProblem,
@@ -271,8 +298,9 @@ def simulation_scores(record: ModalRecord, states: ModalStates, problem: Regress
             np.array([selection.coefficients[n] for n in names]), record.mode,
             record.force[:, r], states.p, states.v, dt, names=names)
     except IntegrationError as diverged:
+        amplitude = diverged.amplitude if np.isfinite(diverged.amplitude) else None
         return None, {"nmse_simulation": None, "mse_paper": None,
-                      "unstable": {"time": diverged.time, "amplitude": diverged.amplitude,
+                      "unstable": {"time": diverged.time, "amplitude": amplitude,
                                    "terms": list(diverged.terms)}}
     simulated = band_limit(response.p, dt, states.band_hz)
     rows = np.flatnonzero(states.window)[problem.valid]

@@ -146,7 +146,7 @@ def test_bad_record_refused_in_one_line_exit_2_nothing_written(case, message, fi
 OPTION_CASES = [
     (["--mode", "9"], "mode 9 is outside the record's modes 1..2"),
     (["--mode", "0"], "mode 0 is outside"),
-    (["--modes", "1,5"], "--modes 5 is outside the record's modes 1..2"),
+    (["--modes", "1,5"], "retained mode 5 is outside the record's modes 1..2"),
     (["--modes", "2"], "must include the appropriated mode 1"),
     (["--library", "quartic"], "argument --library: invalid choice: 'quartic'"),
     (["--add", "magic"], "argument --add: invalid choice: 'magic'"),
@@ -313,8 +313,7 @@ def test_real_process_shows_one_line_and_no_traceback(files, tmp_path):
 
 def test_console_script_refuses_a_missing_file(tmp_path):
     script = Path(sys.executable).parent / "nlrdm"
-    if not script.exists():
-        pytest.skip("the nlrdm console script is not installed (pip install -e .)")
+    assert script.exists(), "the nlrdm console script is missing: `make test` installs it (pip install -e .)"
     done = subprocess.run([str(script), "identify", str(tmp_path / "missing.npz")],
                           capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 2 and done.stdout == ""
