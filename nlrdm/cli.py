@@ -13,8 +13,6 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from nlrdm.errors import NlrdmError, OptionError, RecordError
 from nlrdm.io import ModalRecord, guard_output, json_text, read_record, write_json
 from nlrdm.library import EFFECTS, LIBRARIES
@@ -152,10 +150,6 @@ def _load_modal_model(path: str) -> ModalModel:
         model = ModalModel.from_dict(obj)
     except RecordError as error:
         raise RecordError(f"{path}: {error}") from None
-    bad = np.flatnonzero(~(model.modal_mass > 0))
-    if bad.size:
-        raise RecordError(f"{path}: 'modal_mass' of mode {bad[0] + 1} is "
-                          f"{model.modal_mass[bad[0]]}, must be > 0")
     return model
 
 
@@ -219,24 +213,7 @@ def _load_equation(path: str) -> ModalEquation:
         equation = ModalEquation.from_dict(obj)
     except (RecordError, OptionError) as error:
         raise type(error)(f"{path}: {error}") from None
-    numbers = {"mass": equation.mass, "c": equation.c, "k": equation.k, **equation.terms}
-    bad = [name for name, value in numbers.items() if not math.isfinite(value)]
-    if bad:
-        raise RecordError(f"{path}: the coefficient of {bad[0]} is {numbers[bad[0]]}")
-    _check_term_names(path, [*equation.terms, *equation.library])
     return equation
-
-
-def _check_term_names(path: str, names: list) -> None:
-    from nlrdm.library import parse_term
-
-    for name in names:
-        if not isinstance(name, str):
-            raise RecordError(f"{path}: the term {name!r} is not a term name")
-        try:
-            parse_term(name)
-        except OptionError as error:
-            raise OptionError(f"{path}: {error}") from None
 
 
 def _check_model_settings(path: str, extra: dict, record: ModalRecord) -> None:

@@ -68,6 +68,10 @@ class ModalModel:
         for name in ("shapes", "shapes_at_shakers", "appropriation"):
             if np.asarray(getattr(self, name)).ndim != 2 or getattr(self, name).shape[1] != n:
                 raise RecordError(f"modal model: {name} must have {n} columns")
+        bad = np.flatnonzero(~(np.asarray(self.modal_mass, dtype=float) > 0))
+        if bad.size:
+            raise RecordError(f"modal model: 'modal_mass' of mode {bad[0] + 1} is "
+                              f"{self.modal_mass[bad[0]]}, must be > 0")
 
     @property
     def mass_normalised(self) -> np.ndarray:

@@ -60,7 +60,13 @@ class ModalEquation:
     def __post_init__(self) -> None:
         if not self.mass > 0.0:
             raise OptionError(f"mode {self.mode}: modal mass must be positive, got {self.mass}")
-        for name in self.terms:
+        numbers = {"mass": self.mass, "c": self.c, "k": self.k, **self.terms}
+        bad = [name for name, value in numbers.items() if not np.isfinite(value)]
+        if bad:
+            raise RecordError(f"mode {self.mode}: the coefficient of {bad[0]} is {numbers[bad[0]]}")
+        for name in (*self.terms, *self.library):
+            if not isinstance(name, str):
+                raise RecordError(f"mode {self.mode}: the term {name!r} is not a term name")
             parse_term(name)
 
     @classmethod
