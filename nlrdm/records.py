@@ -322,10 +322,14 @@ def check_decayed(record: PhysicalRecord | ModalRecord, threshold: float = 0.01)
 
     Frequency-domain integration assumes the response dies out within the record; a tail
     above `threshold` times the peak RMS leaks into the integrated displacement and velocity.
+    A modal record is judged by its appropriated mode: the other modes barely respond to an
+    appropriated burst, so their tails are sensor noise, not ringing.
     """
     if not 0 < threshold < 1:
         raise OptionError(f"decay threshold {threshold} is outside (0, 1)")
     ratio = decay_ratio(record.accel, record.t)
+    if isinstance(record, ModalRecord):
+        ratio = np.where(np.arange(ratio.size) == record.mode - 1, ratio, 0.0)
     worst = int(np.argmax(ratio))
     if ratio[worst] <= threshold:
         return None

@@ -82,3 +82,17 @@ def test_record_of_ten_periods_of_the_band_edge_fits_and_one_sample_less_does_no
         records.check_band(physical(n=N - 1), (40.0, 500.0))
     with pytest.raises(RecordError, match="too short"):
         records.check_band(modal(), (39.0, 500.0))
+
+
+def test_modal_record_decay_is_judged_on_the_appropriated_mode():
+    """A noisy, barely excited other mode does not raise the leak warning; the own mode does."""
+    t = np.arange(0.0, 10.0, 1e-2)
+    decaying = np.exp(-t) * np.sin(2 * np.pi * 5 * t)
+    noise = np.random.default_rng(0).normal(scale=1e-3, size=t.size)
+    accel = np.column_stack([decaying, noise])
+    drive = np.where(t < 1, np.sin(2 * np.pi * 5 * t), 0.0)
+    force = np.column_stack([drive, 0.1 * drive])
+    quiet = records.ModalRecord(t=t, force=force, accel=accel, mass=np.ones(2), mode=1)
+    assert records.check_decayed(quiet) is None
+    noisy_own_mode = records.ModalRecord(t=t, force=force, accel=accel, mass=np.ones(2), mode=2)
+    assert "accel[:, 1]" in records.check_decayed(noisy_own_mode)
