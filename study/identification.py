@@ -7,11 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
-from nlrdm.identify import Identification, identify
+from nlrdm.identify import Identification, identify, simulation_scores
+from nlrdm.io import ModalRecord
 from nlrdm.library import build_library, library_effects
 from nlrdm.modal import ModalModel
 from nlrdm.model import ExtendedModalModel, ModalEquation
 from nlrdm.plots import plot_fit_against_terms, plot_restoring_surface
+from nlrdm.regression import Selection
 from nlrdm.transform import to_modal
 from study.rigs.burst import BurstTest, Rig, appropriated_burst, rig_name
 from study.rigs.replica import replica_rig
@@ -33,6 +35,8 @@ class RigIdentification:
     linear : ModalModel or RigModes
         The linear modal model the modal transform used.
     tests : dict of int to BurstTest
+    records : dict of int to ModalRecord
+        The bursts in modal space.
     results : dict of int to Identification
     truth : dict of int to dict
         Exact modal coefficients {term: coefficient} of each mode (with ``c`` and ``k``).
@@ -42,6 +46,7 @@ class RigIdentification:
     library: str
     linear: ModalModel | RigModes
     tests: dict[int, BurstTest]
+    records: dict[int, ModalRecord]
     results: dict[int, Identification]
     truth: dict[int, dict[str, float]]
 
@@ -80,16 +85,16 @@ def identify_rig(rig: Rig, library: str = "cubic", retained: tuple[int, ...] | N
         rig's exact modes.
     """
     linear = rig.modes(5) if linear is None else linear
-    tests, results = {}, {}
+    tests, records, results = {}, {}, {}
     for mode in NONLINEAR_MODES:
         tests[mode] = appropriated_burst(rig, mode, noise=noise, seed=seed + mode)
-        record = to_modal(tests[mode].record, linear.shapes, linear.shapes_at_shakers,
-                          linear.modal_mass, mode)
-        results[mode] = identify(record, library=library, modes=retained, seed=seed,
+        records[mode] = to_modal(tests[mode].record, linear.shapes, linear.shapes_at_shakers,
+                                 linear.modal_mass, mode)
+        results[mode] = identify(records[mode], library=library, modes=retained, seed=seed,
                                  start=tests[mode].t1)
     truth = {t.mode: {"c": t.c, "k": t.k, **t.terms} for t in rig.modal_truth()
              if t.mode in NONLINEAR_MODES}
-    return RigIdentification(rig_name(rig), library, linear, tests, results, truth)
+    return RigIdentification(rig_name(rig), library, linear, tests, records, results, truth)
 
 
 def _table2(run: RigIdentification) -> str:
@@ -124,15 +129,38 @@ RUNS = (("replica", "cubic", NONLINEAR_MODES,
          "Virtual wing rig, quadratic and cubic library (what the diagnosis asks for)"))
 
 
+def truth_simulation_nmse(record: ModalRecord, result: Identification,
+                          truth: dict[str, float]) -> float | None:
+    """Validation simulation NMSE (%) of the TRUE equation, scored exactly as the identified one.
+
+    It calibrates the simulation error: a chirp that climbs a hardening backbone to its jump makes
+    the simulated response so sensitive that even the exact equation scores far from zero. Only
+    defined when every true term is in the library (None otherwise, or if it diverges).
+    """
+    problem = result.problem
+    if any(name not in problem.names for name in truth if name not in ("c", "k")):
+        return None
+    names = [name for name in truth if name not in ("c", "k")]
+    coefficients = np.array([truth["c"], truth["k"], *(truth[n] for n in names)])
+    selection = Selection.from_coefficients(problem, "truth", [problem.names.index(n) for n in names],
+                                            coefficients, 0.0)
+    return simulation_scores(record, result.states, problem, selection)[1]["nmse_simulation"]
+
+
 def _accuracy(run: RigIdentification) -> str:
-    """One sentence of measured accuracy: c, k and the direct cubic terms against the truth."""
+    """Measured accuracy in words: c, k and the direct cubic terms against the truth."""
     sentences = []
     for mode, result in run.results.items():
         errors = relative_errors(result.equation, run.truth[mode])
         direct = f"p{mode}^3"
         cubic = (f", direct cubic {100 * errors[direct]:+.1f} %" if direct in errors
                  else ", no direct cubic term")
-        sentences.append(f"mode {mode}: c {100 * errors['c']:+.1f} %, k {100 * errors['k']:+.2f} %{cubic}")
+        simulated = result.equation.validation.get("nmse_simulation")
+        reference = truth_simulation_nmse(run.records[mode], result, run.truth[mode])
+        calibration = (f", simulation NMSE {simulated:.3g} % (the true equation: {reference:.3g} %)"
+                       if simulated is not None and reference is not None else "")
+        sentences.append(f"mode {mode}: c {100 * errors['c']:+.1f} %, k {100 * errors['k']:+.2f} %"
+                         f"{cubic}{calibration}")
     return "Errors against the truth — " + "; ".join(sentences) + "."
 
 
@@ -174,7 +202,12 @@ def section(out_dir: Path, quick: bool = False, wing_modal: ModalModel | None = 
              "minimum would add terms that buy 1e-5 % or less. The wing's modal transform uses the modal "
              "model of the linear stage above"
              + (" (PolyMAX on the burst-random FRFs)." if wing_modal is not None else
-                " — here the rig's exact modes."), ""]
+                " — here the rig's exact modes."), "",
+             "Simulation NMSE is given beside the true equation's own score on the same record: a chirp "
+             "that takes a hardening mode up its backbone to the jump makes the simulated response so "
+             "sensitive that even the exact equation, integrated with the measured responses of the "
+             "other modes as inputs, can score tens of percent. The equation error has no such drift, "
+             "which is why the search ranks by it.", ""]
     numbers: dict = {}
     for name, library, retained, title in RUNS:
         run = identify_rig(rigs[name], library=library, retained=retained, linear=linear[name])
