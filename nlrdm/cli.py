@@ -26,16 +26,16 @@ if TYPE_CHECKING:  # the command line imports the heavy modules only when a comm
 EXIT_USER_ERROR = 2
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors, like every other error of the command line."""
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are OptionError: one line, like every other error."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise OptionError(message)
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="nlrdm", description="Nonlinear Resonant Decay Method")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineParser(prog="nlrdm", description="Nonlinear Resonant Decay Method")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     modal = commands.add_parser("modal", help="linear modal model from burst-random records")
     modal.add_argument("records", nargs="+", help="physical burst-random records (.npz)")

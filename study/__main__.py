@@ -7,17 +7,13 @@ import json
 import sys
 from collections.abc import Sequence
 
-from nlrdm.errors import NlrdmError, OptionError
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise OptionError(message)
+from nlrdm.cli import OneLineParser
+from nlrdm.errors import NlrdmError
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m study", description="nlrdm comparison study")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineParser(prog="python -m study", description="nlrdm comparison study")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     rig = commands.add_parser("rig", help="the virtual wing rig's first five flexible modes")
     rig.add_argument("--json", action="store_true")
     run = commands.add_parser("run", help="the comparison study and its report")
