@@ -194,7 +194,8 @@ PHYSICAL_CASES = [
     (["--modal", "{missing}", "--mode", "1"], "no such file"),
     (["--modal", "{not_json}", "--mode", "1"], "not a json file"),
     (["--modal", "{not_modal_json}", "--mode", "1"], "modal model json is malformed: 'modes'"),
-    (["--modal", "{bad_mass_json}", "--mode", "1"], "bad_mass.json: modal model: 'modal_mass' of mode 1 is -2.0"),
+    (["--modal", "{bad_mass_json}", "--mode", "1"],
+     "bad_mass.json: modal model: 'modal_mass' of mode 1 is -2.0"),
     (["--modal", "{modal_json}", "--mode", "3"], "mode 3 is outside the modal model's modes"),
 ]
 
