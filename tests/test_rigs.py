@@ -189,30 +189,24 @@ def test_replica_shapes_keep_paper_symmetry(replica):
     np.testing.assert_array_equal(np.sign(vertical[4]), np.sign(vertical[2] * sign))
 
 
-def test_replica_linear_response_matches_exact_frf(replica):
+@pytest.mark.parametrize("name, rtol", [
+    ("replica", 2e-3),
+    # 1 %: the wing's point forces drive finite-element modes up to kHz through the interpolated force
+    ("wing", 1e-2),
+])
+def test_small_sine_response_matches_exact_frf(name, rtol, request):
     # small sine on shaker 1: the steady state is the FRF's (nonlinear terms negligible)
-    fs, f = replica.fs, 20.0
+    rig = request.getfixturevalue(name)
+    fs, f = rig.fs, 20.0
     t = np.arange(int(36 * fs)) / fs
     force = np.column_stack([1e-3 * np.sin(2 * np.pi * f * t), np.zeros_like(t)])
-    accel = replica.simulate(force).accel
-    H = replica.frf(np.array([f])).H[0, :, 0]
+    accel = rig.simulate(force).accel
+    H = rig.frf(np.array([f])).H[0, :, 0]
     # transients of 0.5 % damping have decayed by 1e-6; keep clear of the record's end, where
     # the band-limited force interpolation sees the sine stop
     tail = (t > 33.0) & (t < 35.0)
     expected = np.imag(H[None, :] * 1e-3 * np.exp(2j * np.pi * f * t[tail, None]))
-    np.testing.assert_allclose(accel[tail], expected, atol=2e-3 * np.abs(expected).max())
-
-
-def test_wing_small_sine_response_matches_exact_frf(wing):
-    fs, f = wing.fs, 20.0
-    t = np.arange(int(36 * fs)) / fs
-    force = np.column_stack([1e-3 * np.sin(2 * np.pi * f * t), np.zeros_like(t)])
-    accel = wing.simulate(force).accel
-    H = wing.frf(np.array([f])).H[0, :, 0]
-    tail = (t > 33.0) & (t < 35.0)
-    expected = np.imag(H[None, :] * 1e-3 * np.exp(2j * np.pi * f * t[tail, None]))
-    # 1 %: the point forces drive finite-element modes up to kHz through the interpolated force
-    np.testing.assert_allclose(accel[tail], expected, atol=1e-2 * np.abs(expected).max())
+    np.testing.assert_allclose(accel[tail], expected, atol=rtol * np.abs(expected).max())
 
 
 @pytest.mark.parametrize("mode", [3, pytest.param(1, marks=pytest.mark.slow),
