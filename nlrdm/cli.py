@@ -154,17 +154,15 @@ def _load_modal_model(path: str) -> ModalModel:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from nlrdm.identify import default_band, identify
+    from nlrdm.identify import identify
 
     inputs = [args.record] + ([args.modal] if args.modal else [])
     if args.out:
         guard_output(args.out, inputs)
     record = _modal_record(args.record, args.modal, args.mode)
-    band = tuple(args.band) if args.band else default_band(record)
-    check_band(record, band)
-    _warn_if_ringing(args.record, record)
     result = identify(record, library=args.library, add=args.add, modes=args.modes,
-                      seed=args.seed, band_hz=band)
+                      seed=args.seed, band_hz=tuple(args.band) if args.band else None)
+    _warn_if_ringing(args.record, record)  # after the checks, so that a refusal stays one line
     payload = _identification_payload(result)
     if args.out:
         write_json(args.out, payload)
