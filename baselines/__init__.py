@@ -13,8 +13,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from nlrdm.errors import OptionError
-from nlrdm.regression import RegressionProblem, Selection
-from nlrdm.search import select_exhaustive
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.exhaustive import select_exhaustive
 
 from .backward import select_backward
 from .forward import select_forward

@@ -14,8 +14,8 @@ from time import perf_counter
 import numpy as np
 
 from nlrdm.errors import IdentificationError, OptionError
-from nlrdm.regression import RegressionProblem, Selection
-from nlrdm.search import DEFAULT_TOLERANCE, choose_size
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, choose_size
 
 
 @dataclass(frozen=True)

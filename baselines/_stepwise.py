@@ -17,7 +17,7 @@ import numpy as np
 import statsmodels.api as sm
 
 from nlrdm.errors import IdentificationError
-from nlrdm.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
 
 from ._path import check_rule, select_on_path
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from nlrdm.regression import RegressionProblem, Selection
-from nlrdm.search import DEFAULT_TOLERANCE
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE
 
 from ._stepwise import select_stepwise
 

@@ -15,8 +15,8 @@ from time import perf_counter
 import numpy as np
 
 from nlrdm.errors import OptionError
-from nlrdm.regression import RegressionProblem, Selection
-from nlrdm.search import DEFAULT_TOLERANCE
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE
 
 from ._path import check_rule, partial_out, select_on_path
 

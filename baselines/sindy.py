@@ -24,9 +24,9 @@ from sklearn.base import clone
 from sklearn.exceptions import ConvergenceWarning
 
 from nlrdm.errors import OptionError
-from nlrdm.library import parse_term
-from nlrdm.regression import RegressionProblem, Selection
-from nlrdm.search import DEFAULT_TOLERANCE
+from nlrdm.model.terms import parse_term
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE
 
 from ._path import Residualised, check_rule, choose_on_path, partial_out, select_on_path
 

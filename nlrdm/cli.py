@@ -14,14 +14,15 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from nlrdm.errors import NlrdmError, OptionError, RecordError
-from nlrdm.io import ModalRecord, guard_output, json_text, read_record, write_json
-from nlrdm.library import EFFECTS, LIBRARIES
-from nlrdm.records import check_band, check_decayed
+from nlrdm.io.read import read_record
+from nlrdm.io.write import guard_output, json_text, write_json
+from nlrdm.nonlinear.library import EFFECTS, LIBRARIES
+from nlrdm.records import ModalRecord, check_band, check_decayed
 
 if TYPE_CHECKING:  # the command line imports the heavy modules only when a command needs them
-    from nlrdm.identify import Identification
-    from nlrdm.modal import ModalModel
-    from nlrdm.model import ModalEquation
+    from nlrdm.linear.modal import ModalModel
+    from nlrdm.model.equation import ModalEquation
+    from nlrdm.nonlinear.identify import Identification
 
 EXIT_USER_ERROR = 2
 
@@ -101,7 +102,7 @@ def _print(args: argparse.Namespace, payload: dict, text: str) -> None:
 
 
 def _modal(args: argparse.Namespace) -> int:
-    from nlrdm.modal import estimate_modal_model
+    from nlrdm.linear.modal import estimate_modal_model
 
     if args.out:
         guard_output(args.out, args.records)
@@ -123,7 +124,7 @@ def _warn_if_ringing(path: str, record: ModalRecord) -> None:
 
 def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
     """A modal record from the file, transforming a physical one with the modal model."""
-    from nlrdm.transform import to_modal
+    from nlrdm.nonlinear.transform import to_modal
 
     record = read_record(path)
     if isinstance(record, ModalRecord):
@@ -142,8 +143,8 @@ def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalR
 
 
 def _load_modal_model(path: str) -> ModalModel:
-    from nlrdm.modal import ModalModel
-    from nlrdm.model import load_json
+    from nlrdm.linear.modal import ModalModel
+    from nlrdm.model.equation import load_json
 
     obj = load_json(path)
     try:
@@ -154,7 +155,7 @@ def _load_modal_model(path: str) -> ModalModel:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from nlrdm.identify import identify
+    from nlrdm.nonlinear.identify import identify
 
     inputs = [args.record] + ([args.modal] if args.modal else [])
     if args.out:
@@ -188,7 +189,7 @@ def _scores(validation: dict) -> str:
 
 
 def _diagnose(args: argparse.Namespace) -> int:
-    from nlrdm.diagnose import diagnose
+    from nlrdm.diagnosis.suspects import diagnose
 
     inputs = [args.record, args.model] + ([args.modal] if args.modal else [])
     if args.plots:
@@ -204,7 +205,7 @@ def _diagnose(args: argparse.Namespace) -> int:
 
 
 def _load_equation(path: str) -> ModalEquation:
-    from nlrdm.model import ModalEquation, load_json
+    from nlrdm.model.equation import ModalEquation, load_json
 
     obj = load_json(path)
     try:

@@ -42,18 +42,16 @@ from scipy.integrate import solve_ivp
 from threadpoolctl import threadpool_limits
 
 from nlrdm.errors import IntegrationError
-from nlrdm.identify import identify
-from nlrdm.leaps import branch_and_bound_search
-from nlrdm.library import build_library, encode, evaluate, library_effects, parse_term
+from nlrdm.linear.signals import burst_sine
+from nlrdm.model.terms import encode, evaluate, parse_term
+from nlrdm.nonlinear.identify import identify
+from nlrdm.nonlinear.library import build_library, library_effects
+from nlrdm.nonlinear.regression import RegressionProblem, split_half
+from nlrdm.nonlinear.selection.branch_and_bound import branch_and_bound_search
+from nlrdm.nonlinear.selection.exhaustive import SearchResult, exhaustive_search
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, choose_model
 from nlrdm.records import ModalRecord
-from nlrdm.regression import RegressionProblem, split_half
-from nlrdm.search import DEFAULT_TOLERANCE, SearchResult, choose_model, exhaustive_search
-from nlrdm.signals import burst_sine
-from nlrdm.simulate import (
-    ModalResponse,
-    simulate_equation,
-    simulate_equations_batch,
-)
+from nlrdm.simulation.rk4 import ModalResponse, simulate_equation, simulate_equations_batch
 
 FS_HZ = 1000.0
 """Sampling rate of the synthetic records (Hz)."""

@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.stats import rankdata  # noqa: E402
 
-from nlrdm.io import write_json  # noqa: E402
+from nlrdm.io.write import write_json
 from study.harness import METHOD_NAMES, NONLINEAR_MODES, RIGS, DatasetSpec, comparison_specs  # noqa: E402
 from study.sweep import SWEEPS, evaluate_specs, plot_sweep, run_sweeps  # noqa: E402
 

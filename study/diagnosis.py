@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from nlrdm.diagnose import RULE_FLOOR_FACTOR, RULE_RELATIVE, Rung, ladder
-from nlrdm.diagnostic_plots import ladder_figure
-from nlrdm.transform import to_modal
+from nlrdm.diagnosis.ladder import Rung, ladder
+from nlrdm.diagnosis.suspects import RULE_FLOOR_FACTOR, RULE_RELATIVE
+from nlrdm.nonlinear.transform import to_modal
+from nlrdm.plotting.diagnosis import ladder_figure
 from study.rigs.burst import appropriated_burst
 from study.rigs.wing import wing_rig
 

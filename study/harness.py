@@ -39,18 +39,13 @@ from threadpoolctl import threadpool_limits
 
 from baselines import METHODS, fit_pysindy_model
 from nlrdm.errors import NlrdmError, OptionError
-from nlrdm.identify import (
-    ModalStates,
-    candidate_terms,
-    modal_states,
-    regression_problem,
-    simulation_scores,
-)
-from nlrdm.io import ModalRecord
-from nlrdm.library import evaluate, parse_term
-from nlrdm.regression import RegressionProblem, Selection
-from nlrdm.search import select_exhaustive
-from nlrdm.transform import band_limit, to_modal
+from nlrdm.model.terms import evaluate, parse_term
+from nlrdm.nonlinear.identify import candidate_terms, regression_problem, simulation_scores
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.exhaustive import select_exhaustive
+from nlrdm.nonlinear.states import ModalStates, modal_states
+from nlrdm.nonlinear.transform import band_limit, to_modal
+from nlrdm.records import ModalRecord
 from study.rigs.burst import DEFAULT_LEVELS, appropriated_burst, true_pattern
 from study.rigs.replica import replica_rig
 from study.rigs.wing import noisy_record, wing_rig

@@ -7,14 +7,14 @@ from pathlib import Path
 
 import numpy as np
 
-from nlrdm.identify import Identification, identify, simulation_scores
-from nlrdm.io import ModalRecord
-from nlrdm.library import build_library, library_effects
-from nlrdm.modal import ModalModel
-from nlrdm.model import ExtendedModalModel, ModalEquation
-from nlrdm.plots import plot_fit_against_terms, plot_restoring_surface
-from nlrdm.regression import Selection
-from nlrdm.transform import to_modal
+from nlrdm.linear.modal import ModalModel
+from nlrdm.model.equation import ExtendedModalModel, ModalEquation
+from nlrdm.nonlinear.identify import Identification, identify, simulation_scores
+from nlrdm.nonlinear.library import build_library, library_effects
+from nlrdm.nonlinear.regression import Selection
+from nlrdm.nonlinear.transform import to_modal
+from nlrdm.plotting.identification import plot_fit_against_terms, plot_restoring_surface
+from nlrdm.records import ModalRecord
 from study.rigs.burst import BurstTest, Rig, appropriated_burst, rig_name
 from study.rigs.replica import replica_rig
 from study.rigs.wing import RigModes, wing_rig

@@ -20,19 +20,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from nlrdm.appropriate import mmif, quadrature_index  # noqa: E402
-from nlrdm.decay import decay_curve  # noqa: E402
-from nlrdm.frf import FRF, h1_frf  # noqa: E402
-from nlrdm.homogeneity import Homogeneity, homogeneity_check  # noqa: E402
-from nlrdm.modal import ModalModel, mac, modal_model_from_frf  # noqa: E402
-from nlrdm.polymax import Stabilization, stabilization_diagram  # noqa: E402
-from nlrdm.signals import apply_pattern, burst_random, stepped_sine, stepped_sine_schedule  # noqa: E402,E501
-from nlrdm.stepped import (  # noqa: E402
-    SteppedResponse,
-    harmonic_fit,
-    jump_frequencies,
-    stepped_response,
-)
+from nlrdm.linear.appropriation import mmif, quadrature_index
+from nlrdm.linear.decay import decay_curve
+from nlrdm.linear.frf import FRF, h1_frf
+from nlrdm.linear.homogeneity import Homogeneity, homogeneity_check
+from nlrdm.linear.modal import ModalModel, mac, modal_model_from_frf
+from nlrdm.linear.polymax import Stabilization, stabilization_diagram
+from nlrdm.linear.signals import apply_pattern, burst_random, stepped_sine, stepped_sine_schedule
+from nlrdm.linear.stepped import SteppedResponse, harmonic_fit, jump_frequencies, stepped_response
 from study.rigs.wing import WingRig, wing_rig  # noqa: E402
 
 STORE1_LATERAL = 7   # sensor index of store 1's lateral accelerometer (Figs. 9-10)

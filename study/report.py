@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from nlrdm.io import write_json
-from nlrdm.modal import ModalModel
+from nlrdm.io.write import write_json
+from nlrdm.linear.modal import ModalModel
 from study import comparison, diagnosis, identification, linear_stage, rig_report
 from study.bench import bench_section
 

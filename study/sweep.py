@@ -30,7 +30,7 @@ from joblib import Parallel, delayed  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from nlrdm.errors import OptionError  # noqa: E402
-from nlrdm.io import write_json  # noqa: E402
+from nlrdm.io.write import write_json
 from study.harness import (  # noqa: E402
     LIBRARIES,
     METHOD_NAMES,

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import eigh
 
-from nlrdm.signals import burst_random
+from nlrdm.linear.signals import burst_random
 
 
 @dataclass(frozen=True)

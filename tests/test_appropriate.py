@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from mdof_fixture import chain
 
-from nlrdm.appropriate import force_pattern, mmif, mmif_minima, quadrature_index
 from nlrdm.errors import RecordError
-from nlrdm.frf import FRF
+from nlrdm.linear.appropriation import force_pattern, mmif, mmif_minima, quadrature_index
+from nlrdm.linear.frf import FRF
 
 
 def _analytic_frf(sys, freq):

@@ -28,9 +28,10 @@ from baselines.forward import select_forward
 from baselines.orthogonal import select_orthogonal
 from baselines.sindy import _our_name
 from nlrdm.errors import IdentificationError, OptionError
-from nlrdm.library import build_library, evaluate
-from nlrdm.regression import RegressionProblem, split_half
-from nlrdm.search import choose_size
+from nlrdm.model.terms import evaluate
+from nlrdm.nonlinear.library import build_library
+from nlrdm.nonlinear.regression import RegressionProblem, split_half
+from nlrdm.nonlinear.selection.rules import choose_size
 
 TRUE_TERMS = {"p1^3": 2.0e8, "p1^2*p2": -6.0e8, "p2^3": 5.0e9}
 C, K = 0.8, 1.2e3

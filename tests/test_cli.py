@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from nlrdm.cli import main
-from nlrdm.io import ModalRecord, write_modal
-from nlrdm.library import encode, parse_term
-from nlrdm.signals import burst_sine
-from nlrdm.simulate import simulate_modal
+from nlrdm.io.write import write_modal
+from nlrdm.linear.signals import burst_sine
+from nlrdm.model.terms import encode, parse_term
+from nlrdm.records import ModalRecord
+from nlrdm.simulation.rk4 import simulate_modal
 from tests.test_identify import _record
 
 

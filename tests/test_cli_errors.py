@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from nlrdm.cli import main
-from nlrdm.io import write_json
+from nlrdm.io.write import write_json
 from tests.test_identify import MASS, _record
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from nlrdm.decay import decay_curve
 from nlrdm.errors import RecordError
+from nlrdm.linear.decay import decay_curve
 
 
 def test_linear_decay_exact_frequency_and_damping():

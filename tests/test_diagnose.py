@@ -15,23 +15,20 @@ import numpy as np
 import pytest
 
 from nlrdm.cli import main
-from nlrdm.diagnose import (
-    RULE_RELATIVE,
-    DiagnosisReport,
-    band_share,
-    diagnose,
-    ladder,
-    placebo_floor,
-)
+from nlrdm.diagnosis.ladder import ladder
+from nlrdm.diagnosis.residuals import binned_rms, force_phases
+from nlrdm.diagnosis.suspects import RULE_RELATIVE, DiagnosisReport, band_share, diagnose, placebo_floor
 from nlrdm.errors import OptionError
-from nlrdm.identify import identify, modal_states, regression_problem, search
-from nlrdm.io import ModalRecord, write_json, write_modal
-from nlrdm.library import build_library, encode, parse_term
-from nlrdm.model import ModalEquation
-from nlrdm.regression import RegressionProblem, Selection, split_half
-from nlrdm.residuals import binned_rms, force_phases
-from nlrdm.signals import burst_envelope, burst_sine
-from nlrdm.simulate import simulate_modal
+from nlrdm.io.write import write_json, write_modal
+from nlrdm.linear.signals import burst_envelope, burst_sine
+from nlrdm.model.equation import ModalEquation
+from nlrdm.model.terms import encode, parse_term
+from nlrdm.nonlinear.identify import identify, regression_problem, search
+from nlrdm.nonlinear.library import build_library
+from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_half
+from nlrdm.nonlinear.states import modal_states
+from nlrdm.records import ModalRecord
+from nlrdm.simulation.rk4 import simulate_modal
 
 FS = 512.0
 

@@ -5,7 +5,7 @@ import pytest
 from mdof_fixture import burst_records, chain
 
 from nlrdm.errors import OptionError, RecordError
-from nlrdm.frf import h1_frf
+from nlrdm.linear.frf import h1_frf
 
 
 @pytest.fixture(scope="module")

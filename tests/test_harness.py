@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import study.harness as harness
-from nlrdm.regression import RegressionProblem, Selection, split_half
-from nlrdm.search import select_exhaustive
+from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_half
+from nlrdm.nonlinear.selection.exhaustive import select_exhaustive
 from study.harness import (
     METHOD_NAMES,
     DatasetSpec,

@@ -5,8 +5,8 @@ import pytest
 from mdof_fixture import chain
 
 from nlrdm.errors import OptionError
-from nlrdm.frf import FRF
-from nlrdm.homogeneity import best_entry, homogeneity_check, sdof_frequency
+from nlrdm.linear.frf import FRF
+from nlrdm.linear.homogeneity import best_entry, homogeneity_check, sdof_frequency
 
 
 def _frf(sys, freq):

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 from nlrdm.errors import OptionError
-from nlrdm.identify import identify, modal_states, responding_modes
-from nlrdm.io import ModalRecord
-from nlrdm.library import encode, parse_term
-from nlrdm.signals import burst_sine
-from nlrdm.simulate import simulate_modal
+from nlrdm.linear.signals import burst_sine
+from nlrdm.model.terms import encode, parse_term
+from nlrdm.nonlinear.identify import identify
+from nlrdm.nonlinear.states import modal_states, responding_modes
+from nlrdm.records import ModalRecord
+from nlrdm.simulation.rk4 import simulate_modal
 
 FS = 1024.0
 MASS = np.array([2.0, 2.36])
@@ -86,7 +87,7 @@ def test_appropriated_mode_must_be_retained():
 
 def test_large_library_goes_to_branch_and_bound_with_the_same_answer(monkeypatch):
     """Above MAX_EXHAUSTIVE candidates the exact search is branch and bound, and it agrees."""
-    from nlrdm import identify as pipeline
+    from nlrdm.nonlinear import identify as pipeline
 
     record = _record(with_states=False, noise=0.005)
     options = dict(library="quadratic+cubic", modes=(1, 2), add=["quadratic_damping", "cubic_damping"])
@@ -100,7 +101,7 @@ def test_large_library_goes_to_branch_and_bound_with_the_same_answer(monkeypatch
 
 @pytest.mark.parametrize("seed", [-1, 1.5, True, "3"])
 def test_a_bad_split_seed_is_an_option_error(seed):
-    from nlrdm.regression import split_half
+    from nlrdm.nonlinear.regression import split_half
 
     with pytest.raises(OptionError, match="seed"):
         split_half(100, seed)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from nlrdm.errors import OptionError
-from nlrdm.leaps import branch_and_bound_search
-from nlrdm.regression import RegressionProblem
-from nlrdm.search import exhaustive_search, mask_columns
+from nlrdm.nonlinear.regression import RegressionProblem
+from nlrdm.nonlinear.selection.branch_and_bound import branch_and_bound_search
+from nlrdm.nonlinear.selection.exhaustive import exhaustive_search, mask_columns
 from study.bench import SYSTEMS, bench_problem, five_mode_problem, sparse_problem
 
 

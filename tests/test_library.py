@@ -4,17 +4,14 @@ import numpy as np
 import pytest
 
 from nlrdm.errors import OptionError
-from nlrdm.library import (
+from nlrdm.model.terms import encode, evaluate, parse_term, term_values
+from nlrdm.nonlinear.library import (
     EFFECTS,
     LIBRARIES,
     build_library,
     candidate_parameters,
     effect_of,
-    encode,
-    evaluate,
     library_effects,
-    parse_term,
-    term_values,
 )
 
 NAMES = ["p1^3", "p1^2*p2", "p1*p2*p3", "p2^2", "v1^3", "v1*|v1|", "sign(v1)",

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from nlrdm.modal import ModalModel
+from nlrdm.linear.modal import ModalModel
 from study.linear_stage import run_linear_stage
 
 

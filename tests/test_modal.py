@@ -9,9 +9,9 @@ import pytest
 from mdof_fixture import burst_records, chain, unit_max_shapes
 
 from nlrdm.errors import OptionError, RecordError
-from nlrdm.frf import h1_frf
-from nlrdm.modal import ModalModel, estimate_modal_model, mac
-from nlrdm.polymax import pick_poles, stabilization_diagram
+from nlrdm.linear.frf import h1_frf
+from nlrdm.linear.modal import ModalModel, estimate_modal_model, mac
+from nlrdm.linear.polymax import pick_poles, stabilization_diagram
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +107,8 @@ def test_bad_options_and_records(system):
 
 def test_command_line_on_npz_records_of_an_unseen_structure(tmp_path, capsys, system):
     from nlrdm.cli import main
-    from nlrdm.io import PhysicalRecord, write_physical
+    from nlrdm.io.write import write_physical
+    from nlrdm.records import PhysicalRecord
 
     paths = []
     for k, rec in enumerate(burst_records(system, n_records=4, noise=0.02, seed=8)):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nlrdm.errors import IntegrationError, OptionError, RecordError
-from nlrdm.model import ExtendedModalModel, ModalEquation
+from nlrdm.model.equation import ExtendedModalModel, ModalEquation
 
 EQ15_MODE1 = {"p1^3": 3.39e8, "p1^2*p2": -1.53e9, "p1^2*p3": -7.70e8, "p1*p2^2": 3.14e9, "p3^3": -9.49e7}
 

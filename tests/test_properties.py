@@ -25,13 +25,15 @@ from hypothesis import strategies as st
 
 from nlrdm.cli import main
 from nlrdm.errors import IntegrationError
-from nlrdm.identify import identify
-from nlrdm.io import ModalRecord, write_modal
-from nlrdm.library import build_library, encode, evaluate
-from nlrdm.regression import RegressionProblem, split_half
-from nlrdm.search import exhaustive_search
-from nlrdm.signals import burst_sine
-from nlrdm.simulate import simulate_modal
+from nlrdm.io.write import write_modal
+from nlrdm.linear.signals import burst_sine
+from nlrdm.model.terms import encode, evaluate
+from nlrdm.nonlinear.identify import identify
+from nlrdm.nonlinear.library import build_library
+from nlrdm.nonlinear.regression import RegressionProblem, split_half
+from nlrdm.nonlinear.selection.exhaustive import exhaustive_search
+from nlrdm.records import ModalRecord
+from nlrdm.simulation.rk4 import simulate_modal
 
 FS = 1024.0
 DURATION = 14.0

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from nlrdm.errors import IntegrationError, OptionError
-from nlrdm.library import encode, evaluate, parse_term
-from nlrdm.simulate import simulate_modal
+from nlrdm.model.terms import encode, evaluate, parse_term
+from nlrdm.simulation.rk4 import simulate_modal
 from study.rigs import rig_summary
 from study.rigs.burst import appropriated_burst, true_pattern
 from study.rigs.replica import STABLE_LEVELS, UNSTABLE_LEVELS, replica_rig

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from nlrdm.errors import OptionError
-from nlrdm.regression import RegressionProblem
-from nlrdm.search import exhaustive_search, mask_columns, select_exhaustive
+from nlrdm.nonlinear.regression import RegressionProblem
+from nlrdm.nonlinear.selection.exhaustive import exhaustive_search, mask_columns, select_exhaustive
 from study.bench import (
     SYSTEMS,
     bench_problem,

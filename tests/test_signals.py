@@ -5,7 +5,7 @@ import pytest
 from scipy.signal import hilbert, welch
 
 from nlrdm.errors import OptionError
-from nlrdm.signals import (
+from nlrdm.linear.signals import (
     apply_pattern,
     burst_chirp,
     burst_envelope,

@@ -1,4 +1,4 @@
-"""Tests of nlrdm.simulate and nlrdm.newmark: against analytic solutions, solve_ivp, finer steps."""
+"""Tests of nlrdm.simulate and study.rigs.newmark: against analytic solutions, solve_ivp, finer steps."""
 
 import numpy as np
 import pytest
@@ -6,9 +6,9 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from nlrdm.errors import IntegrationError, OptionError
-from nlrdm.library import encode, parse_term
-from nlrdm.newmark import Springs, integrate_physical
-from nlrdm.simulate import simulate_equation, simulate_equations_batch, simulate_modal
+from nlrdm.model.terms import encode, parse_term
+from nlrdm.simulation.rk4 import simulate_equation, simulate_equations_batch, simulate_modal
+from study.rigs.newmark import Springs, integrate_physical
 
 FS = 256.0
 DT = 1.0 / FS

@@ -7,8 +7,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from nlrdm.errors import RecordError
-from nlrdm.signals import stepped_sine, stepped_sine_schedule
-from nlrdm.stepped import harmonic_fit, jump_frequencies, stepped_response
+from nlrdm.linear.signals import stepped_sine, stepped_sine_schedule
+from nlrdm.linear.stepped import harmonic_fit, jump_frequencies, stepped_response
 
 
 @dataclass(frozen=True)

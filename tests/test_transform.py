@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nlrdm.errors import OptionError
-from nlrdm.transform import (
+from nlrdm.nonlinear.transform import (
     band_limit,
     integrate_fd,
     modal_accelerations,

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nlrdm.appropriate import force_pattern
 from nlrdm.errors import OptionError
-from nlrdm.io import PhysicalRecord
-from nlrdm.signals import apply_pattern, burst_chirp, burst_sine
+from nlrdm.linear.appropriation import force_pattern
+from nlrdm.linear.signals import apply_pattern, burst_chirp, burst_sine
+from nlrdm.records import PhysicalRecord
 from study.rigs.replica import ReplicaRig
 from study.rigs.wing import WingRig
 

@@ -39,10 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from nlrdm.errors import OptionError
-from nlrdm.frf import FRF
-from nlrdm.io import PhysicalRecord
-from nlrdm.model import ExtendedModalModel, ModalEquation
-from nlrdm.simulate import ModalResponse
+from nlrdm.linear.frf import FRF
+from nlrdm.model.equation import ExtendedModalModel, ModalEquation
+from nlrdm.records import PhysicalRecord
+from nlrdm.simulation.rk4 import ModalResponse
 from study.rigs.wing import (
     OVERSAMPLE,
     ModalTruth,

@@ -18,10 +18,10 @@ from scipy.linalg import eigh
 from scipy.signal import resample_poly
 
 from nlrdm.errors import OptionError
-from nlrdm.frf import FRF
-from nlrdm.io import PhysicalRecord
-from nlrdm.library import Factor, Term
-from nlrdm.newmark import PhysicalResponse, Springs, integrate_physical
+from nlrdm.linear.frf import FRF
+from nlrdm.model.terms import Factor, Term
+from nlrdm.records import PhysicalRecord
+from study.rigs.newmark import PhysicalResponse, Springs, integrate_physical
 from study.rigs.wing_fe import (
     N_RIGID,
     Structure,
@@ -133,7 +133,7 @@ class WingRig:
 
     @property
     def springs(self) -> Springs:
-        """The two pylons as :class:`nlrdm.newmark.Springs` (Eq. 11-12 on ``d = D x``)."""
+        """The two pylons as :class:`study.rigs.newmark.Springs` (Eq. 11-12 on ``d = D x``)."""
         return Springs(self.pylon_direction, self.pylon_coeffs)
 
     @property

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.signal import argrelmin
 
 from nlrdm.errors import OptionError, RecordError
-from nlrdm.frf import FRF
+from nlrdm.linear.frf import FRF
 
 
 def mmif(frf: FRF) -> tuple[np.ndarray, np.ndarray]:

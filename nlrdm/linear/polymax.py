@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nlrdm.errors import IdentificationError, OptionError
-from nlrdm.frf import FRF
+from nlrdm.linear.frf import FRF
 
 FREQ_TOL = 0.01
 DAMP_TOL = 0.05

@@ -23,17 +23,9 @@ import numpy as np
 from numba import njit
 
 from nlrdm.errors import OptionError
-from nlrdm.regression import RegressionProblem, Selection
-from nlrdm.search import (
-    DEFAULT_TOLERANCE,
-    PIVOT_TOL,
-    RULES,
-    SearchResult,
-    SizeBest,
-    choose_model,
-    gram_problem,
-    mask_columns,
-)
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.exhaustive import PIVOT_TOL, SearchResult, gram_problem, mask_columns
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, RULES, SizeBest, choose_model
 
 BOUND_SLACK = 1e-10
 """Relative margin by which a bound must exceed the K-th best RSS to cut: round-off never cuts."""

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nlrdm.errors import IdentificationError, OptionError
-from nlrdm.frf import FRF
+from nlrdm.linear.frf import FRF
 
 THRESHOLD_PERCENT = 0.3
 

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from nlrdm.appropriate import force_pattern
 from nlrdm.errors import IdentificationError, OptionError, RecordError
-from nlrdm.frf import FRF, TimeRecord, h1_frf
-from nlrdm.io import write_json
-from nlrdm.polymax import pick_poles, stabilization_diagram
+from nlrdm.io.write import write_json
+from nlrdm.linear.appropriation import force_pattern
+from nlrdm.linear.frf import FRF, TimeRecord, h1_frf
+from nlrdm.linear.polymax import pick_poles, stabilization_diagram
 
 
 @dataclass(frozen=True)

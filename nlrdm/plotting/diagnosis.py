@@ -17,8 +17,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 if TYPE_CHECKING:
-    from nlrdm.diagnose import DiagnosisReport, Rung
-    from nlrdm.residuals import Comparison
+    from nlrdm.diagnosis.ladder import Rung
+    from nlrdm.diagnosis.residuals import Comparison
+    from nlrdm.diagnosis.suspects import DiagnosisReport
 
 _PHASE_COLOURS = {"ramp-up": "tab:green", "steady": "tab:orange", "decay": "tab:blue"}
 _MAP_BINS = 24
@@ -101,7 +102,7 @@ def profiles_figure(c: Comparison, path: Path, mode: int) -> Path:
 
 def suspects_figure(report: DiagnosisReport, path: Path) -> Path:
     """Validation NMSE before and after adding each suspect effect, with the rule's threshold."""
-    from nlrdm.diagnose import RULE_RELATIVE
+    from nlrdm.diagnosis.suspects import RULE_RELATIVE
 
     suspects = report.suspects[::-1]
     y = np.arange(len(suspects))

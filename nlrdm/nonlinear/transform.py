@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from nlrdm.errors import OptionError
-from nlrdm.io import ModalRecord, PhysicalRecord
+from nlrdm.records import ModalRecord, PhysicalRecord
 
 
 def modal_accelerations(accel: np.ndarray, shapes: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from nlrdm.errors import OptionError, RecordError
-from nlrdm.frf import TimeRecord
+from nlrdm.linear.frf import TimeRecord
 
 
 class Step(Protocol):

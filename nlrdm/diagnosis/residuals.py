@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nlrdm.identify import ModalStates
-from nlrdm.io import ModalRecord
-from nlrdm.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.states import ModalStates
+from nlrdm.records import ModalRecord
 
 WINDOW_PERIODS = 4
 """Length of the residual windows, in periods of the mode's linear frequency."""

@@ -22,7 +22,7 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from nlrdm.errors import IntegrationError, OptionError
-from nlrdm.stepping import DIVERGED, OK, finite_or_inf, initial_state, step_size
+from nlrdm.simulation.stepping import DIVERGED, OK, finite_or_inf, initial_state, step_size
 
 _NO_CONVERGENCE = 2
 _NEWTON_ITERATIONS = 40

@@ -3,7 +3,7 @@
 :func:`simulate_modal`, :func:`simulate_equation`, :func:`simulate_equations_batch` integrate
 identified modal equations ``m a + c v + k p + sum_j A_j term_j(p, v) = f`` (Eq. 15) by fixed
 step classical Runge-Kutta (RK4), the terms evaluated by :func:`nlrdm.library.term_values`.
-Physical finite-element models are integrated by :mod:`nlrdm.newmark`.
+Physical finite-element models are integrated by :mod:`study.rigs.newmark`.
 
 Forces are given at the output samples and interpolated linearly within a step. A response
 that becomes non-finite or exceeds ``bound`` raises :class:`~nlrdm.errors.IntegrationError`
@@ -20,8 +20,8 @@ from numba import njit, prange
 from numpy.typing import ArrayLike
 
 from nlrdm.errors import IntegrationError, OptionError
-from nlrdm.library import TermCode, term_values
-from nlrdm.stepping import DIVERGED, OK, finite_or_inf, initial_state, step_size
+from nlrdm.model.terms import TermCode, term_values
+from nlrdm.simulation.stepping import DIVERGED, OK, finite_or_inf, initial_state, step_size
 
 
 @dataclass(frozen=True)

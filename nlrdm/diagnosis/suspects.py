@@ -30,30 +30,16 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from nlrdm.diagnosis.residuals import Comparison, compare
 from nlrdm.errors import IdentificationError, OptionError
-from nlrdm.identify import (
-    ModalStates,
-    identify,
-    modal_states,
-    regression_problem,
-    responding_modes,
-    simulation_scores,
-)
-from nlrdm.io import ModalRecord
-from nlrdm.library import (
-    EFFECTS,
-    Term,
-    build_library,
-    candidate_parameters,
-    effect,
-    effect_of,
-    evaluate,
-    parse_term,
-)
-from nlrdm.model import ModalEquation
-from nlrdm.regression import RegressionProblem, Selection
-from nlrdm.residuals import Comparison, compare
-from nlrdm.transform import band_limit
+from nlrdm.model.equation import ModalEquation
+from nlrdm.model.terms import Term, evaluate, parse_term
+from nlrdm.nonlinear.identify import regression_problem, simulation_scores
+from nlrdm.nonlinear.library import EFFECTS, build_library, candidate_parameters, effect, effect_of
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.states import ModalStates, modal_states, responding_modes
+from nlrdm.nonlinear.transform import band_limit
+from nlrdm.records import ModalRecord
 
 RULE_RELATIVE = 0.2
 """A confident suspect cuts the validation NMSE by at least this fraction of it."""
@@ -386,7 +372,7 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
                              verdict, after, comparison)
     if plots is None:
         return report
-    from nlrdm.diagnostic_plots import diagnosis_figures
+    from nlrdm.plotting.diagnosis import diagnosis_figures
 
     figures = diagnosis_figures(report, Path(plots), prefix)
     return DiagnosisReport(report.nmse, report.nmse_simulation, suspects, hidden, verdict, after,
@@ -398,80 +384,3 @@ def _simulation_after(ctx: _Context, suspect: Suspect) -> float | None:
     return simulation_scores(ctx.record, ctx.states, problem, selection)[1]["nmse_simulation"]
 
 
-# --- the ladder --------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Rung:
-    """One step of the ladder: a model and its diagnosis.
-
-    Parameters
-    ----------
-    effects : tuple of str
-        Effects added to the starting library so far.
-    equation : ModalEquation
-        The model identified with them.
-    report : DiagnosisReport
-        Its diagnosis (figures prefixed ``rung<k>_`` when plots were asked for).
-    """
-
-    effects: tuple[str, ...]
-    equation: ModalEquation
-    report: DiagnosisReport
-
-    @property
-    def nmse_equation(self) -> float:
-        """Validation NMSE (%) of the equation error."""
-        return self.report.nmse
-
-    @property
-    def nmse_simulation(self) -> float | None:
-        """Validation NMSE (%) of the simulation, None if it diverged."""
-        return self.report.nmse_simulation
-
-
-def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs: int = 3,
-           plots: str | Path | None = None, prefix: str = "",
-           modes: Sequence[int] | None = None, start: float | None = None) -> list[Rung]:
-    """Identify, diagnose, add the confident top suspect, identify again (issue 6, step 3).
-
-    Parameters
-    ----------
-    record : ModalRecord
-    library : str
-        Starting library (default Eq. 14's ``"cubic"``).
-    seed : int
-        Seed of the random half split, the same for every rung.
-    max_rungs : int
-        Most rungs returned, the starting model included.
-    plots : path, optional
-        Folder for each rung's figures (``<prefix>rung<k>_*.png``).
-    prefix : str
-        Prefix of the figure names.
-    modes : sequence of int, optional
-        Retained nonlinear modes; default those responding in the record.
-    start : float, optional
-        First fitted time (s), normally the burst's t1; default the pipeline's.
-
-    Returns
-    -------
-    list of Rung
-        The starting model first; a rung is added while the last diagnosis names a confident suspect.
-    """
-    if max_rungs < 1:
-        raise OptionError(f"max_rungs must be at least 1, got {max_rungs}")
-    added: list[str] = []
-    params: dict[str, float] = {}
-    rungs: list[Rung] = []
-    while True:
-        found = identify(record, library=library, add=added, modes=modes, seed=seed, start=start,
-                         params=params)
-        modes = tuple(found.equation.extra["modes"])
-        report = diagnose(record, found.equation, seed, plots, f"{prefix}rung{len(rungs) + 1}_", start)
-        rungs.append(Rung(tuple(added), found.equation, report))
-        accepted = report.accepted
-        if accepted is None or len(rungs) >= max_rungs:
-            return rungs
-        added.append(accepted.effect)
-        if accepted.parameter is not None:
-            params[accepted.effect] = accepted.parameter

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from nlrdm.identify import Identification  # noqa: E402
+from nlrdm.nonlinear.identify import Identification
 
 
 def restoring_forces(result: Identification) -> tuple[np.ndarray, np.ndarray]:

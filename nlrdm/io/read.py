@@ -10,20 +10,17 @@ file in the same folder, fsync, then ``os.replace``; a reader never sees half a 
 
 from __future__ import annotations
 
-import json
 import os
-import tempfile
 import zipfile
 import zlib
-from collections.abc import Iterable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from nlrdm import formats
-from nlrdm.errors import NlrdmError, OptionError, RecordError
+from nlrdm.errors import OptionError, RecordError
+from nlrdm.io import formats
 from nlrdm.records import (
     MODAL_KEYS,
     MODAL_OPTIONAL_KEYS,
@@ -33,11 +30,13 @@ from nlrdm.records import (
     regular_time,
 )
 
-__all__ = ["ModalRecord", "PhysicalRecord", "guard_output", "json_text", "kind_of",
-           "read_modal", "read_physical", "read_record", "write_json", "write_json_atomic",
-           "write_modal", "write_npz", "write_npz_atomic", "write_physical", "write_record"]
+__all__ = ["ModalRecord", "PhysicalRecord", "file_format", "kind_of", "read_modal", "read_physical",
+           "read_record"]
 
 PathLike = str | os.PathLike
+
+
+
 
 
 # ---------------------------------------------------------------------------- reading
@@ -65,7 +64,7 @@ def _kind(arrays: dict[str, Any], path: Path) -> str:
     keys = set(arrays)
     if keys & {"mass", "mode", *MODAL_OPTIONAL_KEYS}:
         return "modal"
-    if "shaker_sensor" in keys or _format(path) in ("csv", "uff"):
+    if "shaker_sensor" in keys or file_format(path) in ("csv", "uff"):
         return "physical"
     raise RecordError(f"{path}: neither a physical record ('shaker_sensor') nor a modal one "
                       f"('mass', 'mode'); keys {sorted(keys)}")
@@ -97,7 +96,7 @@ def read_record(path: PathLike, *, kind: str | None = None,
     path = Path(path)
     arrays = _raw_arrays(path, collocate=shaker_sensor is None)
     found = _kind(arrays, path)
-    says_nothing = _format(path) == "csv" and not set(arrays) & {"shaker_sensor", "mass", "mode",
+    says_nothing = file_format(path) == "csv" and not set(arrays) & {"shaker_sensor", "mass", "mode",
                                                                  *MODAL_OPTIONAL_KEYS}
     if says_nothing and (modal_options or kind == "modal"):
         found = "modal"
@@ -162,7 +161,7 @@ def read_modal(path: PathLike, *, mass: Sequence[float] | None = None,
         Whatever is wrong with the file or its contents.
     """
     path = Path(path)
-    if _format(path) == "uff":
+    if file_format(path) == "uff":
         raise RecordError(f"{path}: UFF files hold physical records only")
     return _modal(_raw_arrays(path, collocate=False), path, mass, mode)
 
@@ -196,7 +195,7 @@ def _exact_keys(arrays: dict, required: Sequence[str], optional: Sequence[str],
                           f"{', '.join([*required, *optional])})")
 
 
-def _format(path: Path) -> str:
+def file_format(path: Path) -> str:
     suffix = path.suffix.lower()
     known = {".npz": "npz", ".csv": "csv", ".txt": "csv", ".uff": "uff", ".unv": "uff"}
     if suffix not in known:
@@ -215,7 +214,7 @@ def _check_file(path: Path) -> None:
 
 
 def _raw_arrays(path: Path, collocate: bool) -> dict[str, Any]:
-    kind = _format(path)
+    kind = file_format(path)
     _check_file(path)
     try:
         if kind == "npz":
@@ -264,166 +263,3 @@ def _reason(err: BaseException) -> str:
     return text.splitlines()[0] if text else type(err).__name__
 
 
-# ---------------------------------------------------------------------------- writing
-
-
-def guard_output(out: PathLike, inputs: Iterable[PathLike]) -> None:
-    """Refuse an output path that is one of the inputs (same file, however it is spelled).
-
-    Raises
-    ------
-    OptionError
-        If `out` is any of `inputs`.
-    """
-    out = Path(out)
-    for given in inputs:
-        given = Path(given)
-        same = (os.path.samefile(out, given) if out.exists() and given.exists()
-                else out.resolve() == given.resolve())
-        if same:
-            raise OptionError(f"output {out} is the input {given}: refusing to overwrite it")
-
-
-@contextmanager
-def _atomic(path: PathLike, inputs: Iterable[PathLike]) -> Iterator[Path]:
-    """Yield a temporary path next to `path`; on success fsync it and rename it onto `path`."""
-    target = Path(path)
-    guard_output(target, inputs)
-    if target.is_dir():
-        raise OptionError(f"{target}: is a directory")
-    if not target.parent.is_dir():
-        raise OptionError(f"{target}: folder '{target.parent}' does not exist")
-    try:
-        handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                        dir=target.parent)
-    except OSError as err:
-        raise OptionError(f"{target}: cannot write ({err.strerror})") from None
-    os.close(handle)
-    temporary = Path(name)
-    try:
-        yield temporary
-        _commit(temporary, target)
-    finally:
-        temporary.unlink(missing_ok=True)
-
-
-def _commit(temporary: Path, target: Path) -> None:
-    try:
-        with open(temporary, "rb+") as handle:
-            os.fsync(handle.fileno())
-        os.chmod(temporary, 0o666 & ~_UMASK)
-        os.replace(temporary, target)
-        folder = os.open(target.parent, os.O_RDONLY)
-        try:
-            os.fsync(folder)
-        finally:
-            os.close(folder)
-    except OSError as err:
-        raise NlrdmError(f"{target}: cannot write ({err.strerror})") from None
-
-
-def _read_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()
-
-
-def write_npz(path: PathLike, *, inputs: Iterable[PathLike] = (), **arrays: np.ndarray) -> None:
-    """Write arrays to an ``.npz`` archive atomically (uncompressed, no pickles)."""
-    with _atomic(path, inputs) as temporary, open(temporary, "wb") as handle:
-        np.savez(handle, **arrays)
-
-
-def json_text(obj: Any, source: str = "JSON") -> str:
-    """`obj` as indented JSON text; numpy arrays and scalars become lists and numbers.
-
-    The one serialiser of nlrdm: files (:func:`write_json`) and ``--json`` output use it.
-
-    Parameters
-    ----------
-    obj : Any
-        Dicts, lists, strings, numbers, None, numpy arrays and scalars.
-    source : str
-        Where the text goes (file name), used in the message.
-
-    Raises
-    ------
-    NlrdmError
-        If `obj` holds NaN or infinity (JSON has no such numbers; a result never should).
-    """
-    try:
-        return json.dumps(obj, indent=2, allow_nan=False, default=_jsonable)
-    except ValueError:
-        raise NlrdmError(f"{source}: refusing to write NaN or infinity to JSON") from None
-
-
-def write_json(path: PathLike, obj: Any, *, inputs: Iterable[PathLike] = ()) -> None:
-    """Write `obj` as indented JSON (:func:`json_text`) atomically.
-
-    Raises
-    ------
-    NlrdmError
-        If `obj` holds NaN or infinity; nothing is written then.
-    """
-    text = json_text(obj, str(path)) + "\n"
-    with _atomic(path, inputs) as temporary:
-        temporary.write_text(text, encoding="utf-8")
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
-
-
-write_json_atomic = write_json  # the name in docs/ARCHITECTURE.md
-write_npz_atomic = write_npz  # the name in docs/ARCHITECTURE.md
-
-
-def write_physical(path: PathLike, record: PhysicalRecord, *,
-                   inputs: Iterable[PathLike] = ()) -> None:
-    """Write a physical record atomically as ``.npz``, ``.csv``/``.txt`` or ``.uff``/``.unv``."""
-    kind = _format(Path(path))
-    if kind == "npz":
-        write_npz(path, inputs=inputs, **{key: getattr(record, key) for key in PHYSICAL_KEYS})
-        return
-    with _atomic(path, inputs) as temporary:
-        if kind == "csv":
-            text = formats.format_csv({"t": record.t, "force": record.force,
-                                       "accel": record.accel},
-                                      {"shaker_sensor": record.shaker_sensor},
-                                      "nlrdm physical record")
-            temporary.write_text(text, encoding="utf-8")
-        else:
-            formats.write_uff(temporary, record.t, record.force, record.accel,
-                              record.shaker_sensor)
-
-
-def write_modal(path: PathLike, record: ModalRecord, *, inputs: Iterable[PathLike] = ()) -> None:
-    """Write a modal record atomically as ``.npz`` or ``.csv``/``.txt`` (disp, vel if present)."""
-    kind = _format(Path(path))
-    arrays = {key: getattr(record, key) for key in ("t", "force", "accel", *MODAL_OPTIONAL_KEYS)
-              if getattr(record, key) is not None}
-    if kind == "npz":
-        write_npz(path, inputs=inputs, mass=record.mass, mode=np.int64(record.mode), **arrays)
-    elif kind == "csv":
-        text = formats.format_csv(arrays, {"mass": record.mass, "mode": record.mode},
-                                  "nlrdm modal record")
-        with _atomic(path, inputs) as temporary:
-            temporary.write_text(text, encoding="utf-8")
-    else:
-        raise OptionError(f"{path}: UFF files hold physical records only")
-
-
-def write_record(path: PathLike, record: PhysicalRecord | ModalRecord, *,
-                 inputs: Iterable[PathLike] = ()) -> None:
-    """Write either kind of record atomically (format from the suffix)."""
-    if isinstance(record, PhysicalRecord):
-        write_physical(path, record, inputs=inputs)
-    else:
-        write_modal(path, record, inputs=inputs)

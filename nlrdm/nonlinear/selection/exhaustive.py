@@ -38,23 +38,8 @@ import numpy as np
 from numba import njit
 
 from nlrdm.errors import IdentificationError, OptionError
-from nlrdm.regression import RegressionProblem, Selection
-
-RULES = ("tolerance", "minimum")
-"""Rules that choose one model from the best-per-size curve (see :func:`choose_size`)."""
-
-DEFAULT_TOLERANCE = (0.05, 1e-4)
-"""Default (relative, absolute in NMSE %) tolerance of the ``"tolerance"`` rule.
-
-The smallest model with ``nmse <= best * (1 + 0.05) + 1e-4`` is chosen. Chosen by the recovery
-experiment :func:`study.bench.run_rule_check` (4 known sparse systems x noise 0.1, 0.5, 1, 2, 5 %
-x 5 seeds, N = 10,000): the bare minimum returned the true support in 0 of 100 cases (it always
-added spurious terms); relative 1e-3 found it in 95 % with white noise but 0 % with coloured
-(smooth) noise, 0.02 in 100 % / 98 %; 0.05 and 0.1 in 100 % / 100 %; from 0.2 on weak true terms
-(3 % of the linear force at 5 % noise) were dropped (90 %, at 1.0: 77 %). 0.05 sits inside that
-plateau. The absolute part keeps noise-free data, where ``best`` is round-off, from choosing
-among round-off differences: no real term changes the NMSE by less than 1e-4 %.
-"""
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, RULES, SizeBest, choose_model
 
 PIVOT_TOL = 1e-9
 """Relative pivot below which a subset counts as collinear (VIF > 1e9) and is skipped."""
@@ -68,27 +53,6 @@ PARALLEL_MIN_CANDIDATES = 17
 MAX_SCORED_CANDIDATES = 26
 """Largest library for which all 2^n scores may be kept (2^26 float64 = 512 MiB)."""
 
-
-@dataclass(frozen=True)
-class SizeBest:
-    """One scored subset: the best of its size, or one of the top K overall.
-
-    Parameters
-    ----------
-    size : int
-        Number of candidate terms (the forced ``c``, ``k`` not counted).
-    terms : tuple of str
-        Term names, in the problem's column order.
-    columns : tuple of int
-        Candidate column indices.
-    nmse : float
-        Validation NMSE (%) of the training-half least-squares fit.
-    """
-
-    size: int
-    terms: tuple[str, ...]
-    columns: tuple[int, ...]
-    nmse: float
 
 
 @dataclass(frozen=True)
@@ -380,40 +344,6 @@ def _walk(a0: np.ndarray, v0: np.ndarray, max_size: int, tol: float, keep_scores
             list(pool.map(lambda first: _walk_tasks(first, first + chunk, *arguments),
                           range(0, n_tasks, chunk)))
     return best_sse, best_mask, scores, top_sse, top_mask, int(scored.sum()), int(skipped.sum())
-
-
-def choose_size(nmse_per_size: np.ndarray, rule: str = "tolerance",
-                tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> int:
-    """Pick the model size from the best validation NMSE of each size.
-
-    ``"minimum"`` takes the smallest NMSE, which overfits a random half split of a smooth time
-    series (it adds terms for gains of 1e-4 %). ``"tolerance"`` takes the smallest size whose best
-    NMSE is within ``best * (1 + relative) + absolute`` of the overall best.
-
-    Parameters
-    ----------
-    nmse_per_size : ndarray, shape (n_sizes,)
-        Best NMSE (%) of each size 0, 1, ...; ``inf`` where no subset of that size was scored.
-    rule : str
-        ``"tolerance"`` or ``"minimum"``.
-    tolerance : (float, float)
-        Relative and absolute (NMSE %) parts of the tolerance.
-    """
-    best = float(np.min(nmse_per_size))
-    if rule == "minimum":
-        return int(np.argmin(nmse_per_size))
-    relative, absolute = tolerance
-    return int(np.flatnonzero(nmse_per_size <= best * (1.0 + relative) + absolute)[0])
-
-
-def choose_model(best_per_size: tuple[SizeBest, ...], rule: str = "tolerance",
-                 tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> SizeBest:
-    """The model ``rule`` picks from a best-per-size curve (sizes may be missing)."""
-    curve = np.full(max(best.size for best in best_per_size) + 1, np.inf)
-    for best in best_per_size:
-        curve[best.size] = best.nmse
-    size = choose_size(curve, rule, tolerance)
-    return next(best for best in best_per_size if best.size == size)
 
 
 def exhaustive_search(problem: RegressionProblem, max_size: int | None = None,

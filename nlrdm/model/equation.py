@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from nlrdm.errors import OptionError, RecordError
-from nlrdm.library import encode, parse_term
-from nlrdm.simulate import ModalResponse, simulate_modal
+from nlrdm.model.terms import encode, parse_term
+from nlrdm.simulation.rk4 import ModalResponse, simulate_modal
 
 
 @dataclass(frozen=True)
@@ -234,7 +234,7 @@ class ExtendedModalModel:
 
     def save(self, path: str | Path) -> None:
         """Write the model as JSON, atomically."""
-        from nlrdm.io import write_json
+        from nlrdm.io.write import write_json
 
         write_json(path, self.to_dict())
 

@@ -1,0 +1,2 @@
+"""Where an identified model fails, which physical effect it is missing, and the ladder.
+"""

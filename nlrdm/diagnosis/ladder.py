@@ -1,0 +1,93 @@
+"""The diagnosis ladder: start from the linear model, add the effect the data asks for, re-identify,
+repeat; each rung scored on held-out data.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from nlrdm.diagnosis.suspects import DiagnosisReport, diagnose
+from nlrdm.errors import OptionError
+from nlrdm.model.equation import ModalEquation
+from nlrdm.nonlinear.identify import identify
+from nlrdm.records import ModalRecord
+
+# --- the ladder --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One step of the ladder: a model and its diagnosis.
+
+    Parameters
+    ----------
+    effects : tuple of str
+        Effects added to the starting library so far.
+    equation : ModalEquation
+        The model identified with them.
+    report : DiagnosisReport
+        Its diagnosis (figures prefixed ``rung<k>_`` when plots were asked for).
+    """
+
+    effects: tuple[str, ...]
+    equation: ModalEquation
+    report: DiagnosisReport
+
+    @property
+    def nmse_equation(self) -> float:
+        """Validation NMSE (%) of the equation error."""
+        return self.report.nmse
+
+    @property
+    def nmse_simulation(self) -> float | None:
+        """Validation NMSE (%) of the simulation, None if it diverged."""
+        return self.report.nmse_simulation
+
+
+def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs: int = 3,
+           plots: str | Path | None = None, prefix: str = "",
+           modes: Sequence[int] | None = None, start: float | None = None) -> list[Rung]:
+    """Identify, diagnose, add the confident top suspect, identify again (issue 6, step 3).
+
+    Parameters
+    ----------
+    record : ModalRecord
+    library : str
+        Starting library (default Eq. 14's ``"cubic"``).
+    seed : int
+        Seed of the random half split, the same for every rung.
+    max_rungs : int
+        Most rungs returned, the starting model included.
+    plots : path, optional
+        Folder for each rung's figures (``<prefix>rung<k>_*.png``).
+    prefix : str
+        Prefix of the figure names.
+    modes : sequence of int, optional
+        Retained nonlinear modes; default those responding in the record.
+    start : float, optional
+        First fitted time (s), normally the burst's t1; default the pipeline's.
+
+    Returns
+    -------
+    list of Rung
+        The starting model first; a rung is added while the last diagnosis names a confident suspect.
+    """
+    if max_rungs < 1:
+        raise OptionError(f"max_rungs must be at least 1, got {max_rungs}")
+    added: list[str] = []
+    params: dict[str, float] = {}
+    rungs: list[Rung] = []
+    while True:
+        found = identify(record, library=library, add=added, modes=modes, seed=seed, start=start,
+                         params=params)
+        modes = tuple(found.equation.extra["modes"])
+        report = diagnose(record, found.equation, seed, plots, f"{prefix}rung{len(rungs) + 1}_", start)
+        rungs.append(Rung(tuple(added), found.equation, report))
+        accepted = report.accepted
+        if accepted is None or len(rungs) >= max_rungs:
+            return rungs
+        added.append(accepted.effect)
+        if accepted.parameter is not None:
+            params[accepted.effect] = accepted.parameter

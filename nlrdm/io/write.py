@@ -1,0 +1,188 @@
+"""Writing records and results: every writer is atomic (a temporary file in the same folder,
+fsync, then ``os.replace``), so a reader never sees half a file; JSON text is strict (no NaN).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nlrdm.errors import NlrdmError, OptionError
+from nlrdm.io import formats
+from nlrdm.io.read import file_format
+from nlrdm.records import (
+    MODAL_OPTIONAL_KEYS,
+    PHYSICAL_KEYS,
+    ModalRecord,
+    PhysicalRecord,
+)
+
+PathLike = str | os.PathLike
+
+
+
+def guard_output(out: PathLike, inputs: Iterable[PathLike]) -> None:
+    """Refuse an output path that is one of the inputs (same file, however it is spelled).
+
+    Raises
+    ------
+    OptionError
+        If `out` is any of `inputs`.
+    """
+    out = Path(out)
+    for given in inputs:
+        given = Path(given)
+        same = (os.path.samefile(out, given) if out.exists() and given.exists()
+                else out.resolve() == given.resolve())
+        if same:
+            raise OptionError(f"output {out} is the input {given}: refusing to overwrite it")
+
+
+@contextmanager
+def _atomic(path: PathLike, inputs: Iterable[PathLike]) -> Iterator[Path]:
+    """Yield a temporary path next to `path`; on success fsync it and rename it onto `path`."""
+    target = Path(path)
+    guard_output(target, inputs)
+    if target.is_dir():
+        raise OptionError(f"{target}: is a directory")
+    if not target.parent.is_dir():
+        raise OptionError(f"{target}: folder '{target.parent}' does not exist")
+    try:
+        handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                        dir=target.parent)
+    except OSError as err:
+        raise OptionError(f"{target}: cannot write ({err.strerror})") from None
+    os.close(handle)
+    temporary = Path(name)
+    try:
+        yield temporary
+        _commit(temporary, target)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def _commit(temporary: Path, target: Path) -> None:
+    try:
+        with open(temporary, "rb+") as handle:
+            os.fsync(handle.fileno())
+        os.chmod(temporary, 0o666 & ~_UMASK)
+        os.replace(temporary, target)
+        folder = os.open(target.parent, os.O_RDONLY)
+        try:
+            os.fsync(folder)
+        finally:
+            os.close(folder)
+    except OSError as err:
+        raise NlrdmError(f"{target}: cannot write ({err.strerror})") from None
+
+
+def _read_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
+def write_npz(path: PathLike, *, inputs: Iterable[PathLike] = (), **arrays: np.ndarray) -> None:
+    """Write arrays to an ``.npz`` archive atomically (uncompressed, no pickles)."""
+    with _atomic(path, inputs) as temporary, open(temporary, "wb") as handle:
+        np.savez(handle, **arrays)
+
+
+def json_text(obj: Any, source: str = "JSON") -> str:
+    """`obj` as indented JSON text; numpy arrays and scalars become lists and numbers.
+
+    The one serialiser of nlrdm: files (:func:`write_json`) and ``--json`` output use it.
+
+    Parameters
+    ----------
+    obj : Any
+        Dicts, lists, strings, numbers, None, numpy arrays and scalars.
+    source : str
+        Where the text goes (file name), used in the message.
+
+    Raises
+    ------
+    NlrdmError
+        If `obj` holds NaN or infinity (JSON has no such numbers; a result never should).
+    """
+    try:
+        return json.dumps(obj, indent=2, allow_nan=False, default=_jsonable)
+    except ValueError:
+        raise NlrdmError(f"{source}: refusing to write NaN or infinity to JSON") from None
+
+
+def write_json(path: PathLike, obj: Any, *, inputs: Iterable[PathLike] = ()) -> None:
+    """Write `obj` as indented JSON (:func:`json_text`) atomically.
+
+    Raises
+    ------
+    NlrdmError
+        If `obj` holds NaN or infinity; nothing is written then.
+    """
+    text = json_text(obj, str(path)) + "\n"
+    with _atomic(path, inputs) as temporary:
+        temporary.write_text(text, encoding="utf-8")
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+
+
+def write_physical(path: PathLike, record: PhysicalRecord, *,
+                   inputs: Iterable[PathLike] = ()) -> None:
+    """Write a physical record atomically as ``.npz``, ``.csv``/``.txt`` or ``.uff``/``.unv``."""
+    kind = file_format(Path(path))
+    if kind == "npz":
+        write_npz(path, inputs=inputs, **{key: getattr(record, key) for key in PHYSICAL_KEYS})
+        return
+    with _atomic(path, inputs) as temporary:
+        if kind == "csv":
+            text = formats.format_csv({"t": record.t, "force": record.force,
+                                       "accel": record.accel},
+                                      {"shaker_sensor": record.shaker_sensor},
+                                      "nlrdm physical record")
+            temporary.write_text(text, encoding="utf-8")
+        else:
+            formats.write_uff(temporary, record.t, record.force, record.accel,
+                              record.shaker_sensor)
+
+
+def write_modal(path: PathLike, record: ModalRecord, *, inputs: Iterable[PathLike] = ()) -> None:
+    """Write a modal record atomically as ``.npz`` or ``.csv``/``.txt`` (disp, vel if present)."""
+    kind = file_format(Path(path))
+    arrays = {key: getattr(record, key) for key in ("t", "force", "accel", *MODAL_OPTIONAL_KEYS)
+              if getattr(record, key) is not None}
+    if kind == "npz":
+        write_npz(path, inputs=inputs, mass=record.mass, mode=np.int64(record.mode), **arrays)
+    elif kind == "csv":
+        text = formats.format_csv(arrays, {"mass": record.mass, "mode": record.mode},
+                                  "nlrdm modal record")
+        with _atomic(path, inputs) as temporary:
+            temporary.write_text(text, encoding="utf-8")
+    else:
+        raise OptionError(f"{path}: UFF files hold physical records only")
+
+
+def write_record(path: PathLike, record: PhysicalRecord | ModalRecord, *,
+                 inputs: Iterable[PathLike] = ()) -> None:
+    """Write either kind of record atomically (format from the suffix)."""
+    if isinstance(record, PhysicalRecord):
+        write_physical(path, record, inputs=inputs)
+    else:
+        write_modal(path, record, inputs=inputs)

@@ -1,0 +1,3 @@
+"""The linear stage: FRFs, poles (PolyMAX), the modal model, force appropriation (MMIF), which
+modes are nonlinear (homogeneity), stepped sine, free decay, and the test signals.
+"""

@@ -1,0 +1,2 @@
+"""Compiled time integration of modal equations and extended modal models (RK4).
+"""
