@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -16,12 +15,14 @@ from typing import TYPE_CHECKING
 from nlrdm.errors import NlrdmError, OptionError, RecordError
 from nlrdm.io.read import read_record
 from nlrdm.io.write import guard_output, json_text, write_json
+from nlrdm.model.settings import DEFAULT_SEED
 from nlrdm.nonlinear.library import EFFECTS, LIBRARIES
-from nlrdm.records import ModalRecord, check_band, check_decayed
+from nlrdm.records import ModalRecord, check_band, check_decayed, check_modes
 
 if TYPE_CHECKING:  # the command line imports the heavy modules only when a command needs them
     from nlrdm.linear.modal import ModalModel
     from nlrdm.model.equation import ModalEquation
+    from nlrdm.model.settings import Settings
     from nlrdm.nonlinear.identify import Identification
 
 EXIT_USER_ERROR = 2
@@ -55,7 +56,7 @@ def _parser() -> argparse.ArgumentParser:
     identify.add_argument("--modes", type=_mode_list, help="retained nonlinear modes, e.g. 1,2,3")
     identify.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                           help="integration band (Hz)")
-    identify.add_argument("--seed", type=_seed, default=0, help="seed of the random half split")
+    identify.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help="seed of the random half split")
     identify.add_argument("--out", help="save the identified equation (JSON) here")
     identify.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -130,8 +131,7 @@ def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalR
     if isinstance(record, ModalRecord):
         if mode is None:
             return record
-        if not 1 <= mode <= record.mass.shape[0]:
-            raise OptionError(f"mode {mode} is outside the record's modes 1..{record.mass.shape[0]}")
+        check_modes(record, [mode])
         return dataclasses.replace(record, mode=mode)
     if modal_path is None:
         raise OptionError(f"{path} is a physical record: give the modal model with --modal")
@@ -176,13 +176,6 @@ def _identification_payload(result: Identification) -> dict:
     return {**result.equation.to_dict(), "search": result.search.summary()}
 
 
-def _check_modes(modes: Sequence[int] | None, record: ModalRecord, label: str = "--modes") -> None:
-    n_modes = record.mass.shape[0]
-    outside = [m for m in modes or () if not 1 <= m <= n_modes]
-    if outside:
-        raise OptionError(f"{label} {outside[0]} is outside the record's modes 1..{n_modes}")
-
-
 def _scores(validation: dict) -> str:
     return "  ".join(f"{key} = {value:.4g}" if isinstance(value, float) else f"{key} = {value}"
                      for key, value in validation.items())
@@ -196,10 +189,9 @@ def _diagnose(args: argparse.Namespace) -> int:
         guard_output(args.plots, inputs)
     equation = _load_equation(args.model)
     record = _modal_record(args.record, args.modal, equation.mode)
-    _check_model_settings(args.model, equation.extra, record)
+    _check_model_settings(args.model, equation.settings, record)
     _warn_if_ringing(args.record, record)
-    seed = args.seed if args.seed is not None else equation.extra.get("seed", 0)
-    report = diagnose(record, equation, seed=seed, plots=args.plots)
+    report = diagnose(record, equation, seed=args.seed, plots=args.plots)
     _print(args, report.to_dict(), report.summary())
     return 0
 
@@ -215,29 +207,12 @@ def _load_equation(path: str) -> ModalEquation:
     return equation
 
 
-def _check_model_settings(path: str, extra: dict, record: ModalRecord) -> None:
-    """The identification settings a model file records, which the diagnosis reuses."""
-    seed, band, modes, start = (extra.get(key) for key in ("seed", "band_hz", "modes", "start"))
-    if seed is not None and not (_is_integer(seed) and seed >= 0):
-        raise RecordError(f"{path}: 'seed' {seed!r} is not an integer >= 0")
-    if start is not None and not _is_number(start):
-        raise RecordError(f"{path}: 'start' {start!r} is not a time (s)")
-    if band is not None:
-        if not (isinstance(band, list) and len(band) == 2 and all(map(_is_number, band))):
-            raise RecordError(f"{path}: 'band_hz' {band!r} is not two frequencies (Hz)")
-        check_band(record, tuple(band))
-    if modes is not None:
-        if not (isinstance(modes, list) and all(map(_is_integer, modes))):
-            raise RecordError(f"{path}: 'modes' {modes!r} is not a list of mode numbers")
-        _check_modes(modes, record, f"{path}: 'modes'")
-
-
-def _is_integer(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+def _check_model_settings(path: str, settings: Settings | None, record: ModalRecord) -> None:
+    """The settings a model file records must fit the record the diagnosis reads."""
+    if settings is None:
+        return
+    check_band(record, settings.band_hz)
+    check_modes(record, settings.modes, f"{path}: 'modes'")
 
 
 if __name__ == "__main__":  # pragma: no cover

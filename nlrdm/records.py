@@ -8,6 +8,7 @@ files is :mod:`nlrdm.io`'s job; this module knows nothing of files.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -364,3 +365,20 @@ def check_band(record: PhysicalRecord | ModalRecord, band_hz: tuple[float, float
         raise RecordError(f"{record.source}: {duration:.6g} s is too short for the band from "
                           f"{low:.6g} Hz: at least {MIN_BAND_CYCLES / low:.6g} s "
                           f"({MIN_BAND_CYCLES:g} periods) needed")
+
+
+def check_modes(record: ModalRecord, modes: Sequence[int], label: str = "mode") -> None:
+    """Refuse mode numbers outside the record's modal coordinates 1..R, naming the first one.
+
+    Parameters
+    ----------
+    record : ModalRecord
+    modes : sequence of int
+        Mode numbers (from 1).
+    label : str
+        What the numbers are, for the message (``"mode"``, ``"--modes"``, a file's key).
+    """
+    n_modes = record.mass.shape[0]
+    outside = [m for m in modes if not 1 <= m <= n_modes]
+    if outside:
+        raise OptionError(f"{label} {outside[0]} is outside the record's modes 1..{n_modes}")

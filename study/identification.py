@@ -170,7 +170,7 @@ def _run_text(run: RigIdentification, title: str, out_dir: Path, surfaces: bool)
                                    out_dir / f"identification_{tag}_fit_vs_terms.png")
     parts = [f"### {title}", "", "Linear terms from the nonlinear fit (Table 2):", "", _table2(run), "",
              "Nonlinear coefficients (Table 3; 0 = not selected; terms of the retained modes "
-             f"{', '.join(str(r.equation.extra['modes']) for r in run.results.values())}):", "",
+             f"{', '.join(str(list(r.equation.settings.modes)) for r in run.results.values())}):", "",
              _table3(run), "", _accuracy(run), "", f"![fit against terms]({fig13.name})", ""]
     if surfaces:
         for mode, result in run.results.items():

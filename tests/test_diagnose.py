@@ -22,6 +22,7 @@ from nlrdm.errors import OptionError
 from nlrdm.io.write import write_json, write_modal
 from nlrdm.linear.signals import burst_envelope, burst_sine
 from nlrdm.model.equation import ModalEquation
+from nlrdm.model.settings import Settings
 from nlrdm.model.terms import encode, parse_term
 from nlrdm.nonlinear.identify import identify, regression_problem, search
 from nlrdm.nonlinear.library import build_library
@@ -70,7 +71,7 @@ def start_model(record: ModalRecord, effects: tuple[str, ...], seed: int = 0) ->
     return ModalEquation(mode=record.mode, mass=float(record.mass[0]), c=selection.forced["c"],
                          k=selection.forced["k"], terms=dict(selection.coefficients),
                          library=problem.names,
-                         extra={"seed": seed, "modes": list(modes), "band_hz": list(states.band_hz)})
+                         settings=Settings(band_hz=states.band_hz, seed=seed, modes=modes))
 
 
 TWO = {"freqs": (14.45, 17.42), "zetas": (0.02, 0.015), "masses": (2.0, 2.36)}

@@ -5,6 +5,7 @@ import pytest
 
 from nlrdm.errors import IntegrationError, OptionError, RecordError
 from nlrdm.model.equation import ExtendedModalModel, ModalEquation
+from nlrdm.simulation import simulate_model
 
 EQ15_MODE1 = {"p1^3": 3.39e8, "p1^2*p2": -1.53e9, "p1^2*p3": -7.70e8, "p1*p2^2": 3.14e9, "p3^3": -9.49e7}
 
@@ -68,7 +69,7 @@ def test_linear_model_simulation_matches_the_exact_steady_state():
     t = np.arange(0, 30, 1 / fs)
     force = np.zeros((len(t), 3))
     force[:, 0] = np.sin(2 * np.pi * freq * t)
-    p = linear.simulate(force, 1 / fs).p[:, 0]
+    p = simulate_model(linear, force, 1 / fs).p[:, 0]
     eq = linear.equations[0]
     omega = 2 * np.pi * freq
     exact = 1 / np.hypot(eq.k - eq.mass * omega**2, eq.c * omega)
@@ -88,6 +89,6 @@ def test_coupled_eq15_beyond_its_validity_is_reported_unstable_not_nan():
         ModalEquation(3, 1.51, 3.06, 6.12e4, {"p1^3": -2.34e8, "p1^2*p3": 1.47e9, "p1*p2*p3": 6.42e10,
                                               "p1*p3^2": -2.31e9, "p2*p3^2": 1.34e9})))
     with pytest.raises(IntegrationError) as raised:
-        model.simulate(force, 1 / fs)
+        simulate_model(model, force, 1 / fs)
     assert 0 < raised.value.time < 5
     assert raised.value.terms

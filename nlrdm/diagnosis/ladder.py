@@ -82,7 +82,7 @@ def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs
     while True:
         found = identify(record, library=library, add=added, modes=modes, seed=seed, start=start,
                          params=params)
-        modes = tuple(found.equation.extra["modes"])
+        modes = found.equation.settings.modes
         report = diagnose(record, found.equation, seed, plots, f"{prefix}rung{len(rungs) + 1}_", start)
         rungs.append(Rung(tuple(added), found.equation, report))
         accepted = report.accepted

@@ -28,14 +28,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from nlrdm.diagnosis.residuals import Comparison, compare
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.model.equation import ModalEquation
+from nlrdm.model.settings import DEFAULT_SEED
 from nlrdm.model.terms import Term, evaluate, parse_term
 from nlrdm.nonlinear.identify import regression_problem, simulation_scores
-from nlrdm.nonlinear.library import EFFECTS, build_library, candidate_parameters, effect, effect_of
+from nlrdm.nonlinear.library import EFFECTS, build_library, effect, effect_of
+from nlrdm.nonlinear.parameters import estimate_parameter, parameter_grid
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
 from nlrdm.nonlinear.states import ModalStates, modal_states, responding_modes
 from nlrdm.nonlinear.transform import band_limit
@@ -185,13 +186,15 @@ def _context(record: ModalRecord, equation: ModalEquation, seed: int | None,
              start: float | None) -> _Context:
     if equation.mode != record.mode:
         raise OptionError(f"the model is of mode {equation.mode}, the record appropriates {record.mode}")
-    band = equation.extra.get("band_hz")
-    start = equation.extra.get("start") if start is None else start
-    states = modal_states(record, tuple(band) if band else None, start)
-    modes = tuple(equation.extra.get("modes") or responding_modes(states, record.mode))
+    settings = equation.settings
+    band = settings.band_hz if settings else None
+    if start is None and settings:
+        start = settings.start
+    states = modal_states(record, band, start)
+    modes = settings.modes if settings and settings.modes else responding_modes(states, record.mode)
     names = list(equation.terms) + [n for n in equation.library if n not in equation.terms]
     present = frozenset(effect_of(parse_term(n), record.mode) for n in names)
-    seed = int(equation.extra.get("seed", 0) if seed is None else seed)
+    seed = int((settings.seed if settings else DEFAULT_SEED) if seed is None else seed)
     terms = tuple(parse_term(n) for n in equation.terms)
     return _Context(record, states, modes, terms, present, seed,
                     regression_problem(record, states, terms, seed))
@@ -224,24 +227,14 @@ def _new_terms(ctx: _Context, name: str, param: float = 0.0) -> list[Term]:
 
 
 def _estimate_parameter(ctx: _Context, name: str) -> tuple[float, float]:
-    """Best free parameter of an effect: a log grid, then a bounded refinement around its best."""
-    r = ctx.record.mode - 1
-    w = ctx.states.window
-    grid = candidate_parameters(name, ctx.states.p[w, r], ctx.states.v[w, r])
-    scores = np.array([_score(ctx, _new_terms(ctx, name, g)) for g in grid])
-    best = int(np.argmin(scores))
-    lo, hi = np.log(grid[max(best - 1, 0)]), np.log(grid[min(best + 1, grid.size - 1)])
-    refined = minimize_scalar(lambda x: _score(ctx, _new_terms(ctx, name, float(np.exp(x)))),
-                              bounds=(lo, hi), method="bounded", options={"xatol": 0.03})
-    if refined.fun < scores[best]:
-        return float(np.exp(refined.x)), float(refined.fun)
-    return float(grid[best]), float(scores[best])
+    """Best free parameter of an effect added to the model's own terms."""
+    return estimate_parameter(name, ctx.states, ctx.record.mode,
+                              lambda value: _score(ctx, _new_terms(ctx, name, value)))
 
 
 def _typical_parameter(ctx: _Context, name: str) -> float:
     """The middle of an effect's candidate parameters on this record."""
-    r, w = ctx.record.mode - 1, ctx.states.window
-    grid = candidate_parameters(name, ctx.states.p[w, r], ctx.states.v[w, r])
+    grid = parameter_grid(name, ctx.states, ctx.record.mode)
     return float(grid[grid.size // 2])
 
 
@@ -342,9 +335,8 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
     record : ModalRecord
         The appropriated burst the model is checked against (normally the one it came from).
     equation : ModalEquation
-        The identified equation; its ``library``, ``extra["modes"]``, ``extra["band_hz"]`` and
-        ``extra["seed"]`` fix the candidate effects already tried, the retained modes, the band
-        and the split.
+        The identified equation; its ``library`` and ``settings`` (retained modes, band, seed,
+        first fitted time) fix the candidate effects already tried and the regression problem.
     seed : int, optional
         Seed of the random half split; default the model's.
     plots : path, optional
@@ -352,8 +344,8 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
     prefix : str
         Prefix of the figure file names.
     start : float, optional
-        First fitted time (s), as given to :func:`~nlrdm.identify.identify`; default the model's
-        ``extra["start"]`` if recorded, else the pipeline's default (half the peak response).
+        First fitted time (s), as given to :func:`~nlrdm.nonlinear.identify.identify`; default
+        the model's ``settings.start`` if recorded, else the pipeline's (half the peak response).
 
     Returns
     -------

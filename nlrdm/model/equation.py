@@ -5,21 +5,22 @@ One :class:`ModalEquation` per mode::
     m p_r'' + c p_r' + k p_r + sum_j A_j term_j(p, v) = f_r(t)
 
 Linear modes have no terms. The :class:`ExtendedModalModel` joins them, prints itself the way the
-paper writes Eq. 15, saves to JSON (DESIGN.md keys) and simulates under any modal forcing,
-raising :class:`~nlrdm.errors.IntegrationError` instead of returning NaN.
+paper writes Eq. 15 and saves to JSON (DESIGN.md keys); :mod:`nlrdm.simulation` integrates them
+under any modal forcing.
 """
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
 from nlrdm.errors import OptionError, RecordError
-from nlrdm.model.terms import encode, parse_term
-from nlrdm.simulation.rk4 import ModalResponse, simulate_modal
+from nlrdm.model.settings import Settings
+from nlrdm.model.terms import TermCode, encode, parse_term
 
 
 @dataclass(frozen=True)
@@ -42,8 +43,9 @@ class ModalEquation:
         ``nmse_equation``, ``nmse_simulation`` (%) and ``mse_paper`` on the held-out half.
     validity : dict
         Amplitude range of the data each state was identified from: ``{"p1": [lo, hi], ...}``.
-    extra : dict
-        Anything else recorded with the model (search summary, band, seed ...).
+    settings : Settings or None
+        How it was identified (band, seed, retained modes, first fitted time); None for a linear
+        mode that was not identified.
     """
 
     mode: int
@@ -55,7 +57,7 @@ class ModalEquation:
     library: tuple[str, ...] = ()
     validation: dict = field(default_factory=dict)
     validity: dict = field(default_factory=dict)
-    extra: dict = field(default_factory=dict)
+    settings: Settings | None = None
 
     def __post_init__(self) -> None:
         if not self.mass > 0.0:
@@ -75,6 +77,11 @@ class ModalEquation:
         """The linear equation of a mode from its modal parameters (Table 1)."""
         omega = 2.0 * np.pi * frequency_hz
         return cls(mode=mode, mass=mass, c=2.0 * damping_ratio * omega * mass, k=omega**2 * mass)
+
+    @cached_property
+    def code(self) -> TermCode:
+        """The terms compiled for simulation, in the order of :attr:`terms`."""
+        return encode([parse_term(name) for name in self.terms])
 
     @property
     def frequency_hz(self) -> float:
@@ -97,13 +104,13 @@ class ModalEquation:
         return {"mode": self.mode, "mass": self.mass, "c": self.c, "k": self.k,
                 "terms": dict(self.terms), "effects": list(self.effects),
                 "library": list(self.library), "validation": dict(self.validation),
-                "validity": dict(self.validity), **self.extra}
+                "validity": dict(self.validity),
+                **(self.settings.to_dict() if self.settings else {})}
 
     @classmethod
     def from_dict(cls, data: dict) -> ModalEquation:
         """Inverse of :meth:`to_dict`; RecordError names a missing key."""
         try:
-            known = {"mode", "mass", "c", "k", "terms", "effects", "library", "validation", "validity"}
             return cls(mode=int(data["mode"]), mass=float(data["mass"]), c=float(data["c"]),
                        k=float(data["k"]),
                        terms={str(n): float(a) for n, a in data.get("terms", {}).items()},
@@ -111,7 +118,7 @@ class ModalEquation:
                        library=tuple(data.get("library", ())),
                        validation=dict(data.get("validation", {})),
                        validity=dict(data.get("validity", {})),
-                       extra={key: data[key] for key in data if key not in known})
+                       settings=Settings.from_dict(data))
         except KeyError as missing:
             raise RecordError(f"modal equation lacks the key {missing}") from None
         except (TypeError, ValueError, AttributeError) as bad:
@@ -162,14 +169,6 @@ class ExtendedModalModel:
         """The submodel with only direct nonlinear terms (Eq. 16)."""
         return ExtendedModalModel(tuple(eq.direct_only() for eq in self.equations))
 
-    def with_equation(self, equation: ModalEquation) -> ExtendedModalModel:
-        """The model with one mode's equation replaced (e.g. by a freshly identified one)."""
-        if not 1 <= equation.mode <= self.n_modes:
-            raise OptionError(f"mode {equation.mode} is outside 1..{self.n_modes}")
-        equations = list(self.equations)
-        equations[equation.mode - 1] = equation
-        return ExtendedModalModel(tuple(equations))
-
     def term_names(self) -> list[str]:
         """Every nonlinear term used by any equation, in first-use order."""
         names: list[str] = []
@@ -186,36 +185,10 @@ class ExtendedModalModel:
                 matrix[eq.mode - 1, names.index(name)] = a
         return matrix
 
-    def simulate(self, force: np.ndarray, dt: float, p0: np.ndarray | None = None,
-                 v0: np.ndarray | None = None, substeps: int = 4, bound: float = 1e6) -> ModalResponse:
-        """Integrate the coupled model under modal forces.
-
-        Parameters
-        ----------
-        force : ndarray, shape (N, R)
-            Modal forces (N) at the output instants.
-        dt : float
-            Output sampling interval (s).
-        p0, v0 : ndarray, shape (R,), optional
-            Initial modal displacements (m) and velocities (m/s); zero by default.
-        substeps : int
-            Fixed RK4 steps per output sample.
-        bound : float
-            Largest admissible ``|p|`` (m) or ``|v|`` (m/s): beyond it the response has diverged.
-
-        Raises
-        ------
-        IntegrationError
-            When the response diverges (time, amplitude and the driving terms in the message).
-        """
-        if force.ndim != 2 or force.shape[1] != self.n_modes:
-            raise OptionError(f"modal force must have shape (N, {self.n_modes}), got {force.shape}")
-        names = self.term_names()
-        return simulate_modal(
-            np.array([eq.mass for eq in self.equations]), np.array([eq.c for eq in self.equations]),
-            np.array([eq.k for eq in self.equations]), encode([parse_term(n) for n in names]),
-            self.coefficient_matrix(), force, dt, p0=p0, v0=v0, substeps=substeps, bound=bound,
-            names=names)
+    @cached_property
+    def code(self) -> TermCode:
+        """The terms of :meth:`term_names` compiled for simulation."""
+        return encode([parse_term(name) for name in self.term_names()])
 
     def text(self) -> str:
         """All equations, one a line, as Eq. 15 is printed."""

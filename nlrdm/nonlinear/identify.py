@@ -12,16 +12,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from nlrdm.errors import IdentificationError, IntegrationError, OptionError
+from nlrdm.metrics import mse_paper, nmse
 from nlrdm.model.equation import ModalEquation
-from nlrdm.model.terms import Term, encode, evaluate, parse_term
-from nlrdm.nonlinear.library import build_library, candidate_parameters, effect, effect_of, library_effects
-from nlrdm.nonlinear.regression import RegressionProblem, Selection, nmse, split_half
+from nlrdm.model.settings import DEFAULT_SEED, Settings
+from nlrdm.model.terms import Term, evaluate
+from nlrdm.nonlinear.library import build_library, effect, effect_of, library_effects
+from nlrdm.nonlinear.parameters import estimate_parameter
+from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_half
 from nlrdm.nonlinear.selection.branch_and_bound import branch_and_bound_search
 from nlrdm.nonlinear.selection.exhaustive import SearchResult, exhaustive_search
 from nlrdm.nonlinear.states import ModalStates, modal_states, responding_modes
 from nlrdm.nonlinear.transform import band_limit
-from nlrdm.records import ModalRecord
-from nlrdm.simulation.rk4 import simulate_equation
+from nlrdm.records import ModalRecord, check_modes
+from nlrdm.simulation.models import simulate_mode
 
 #: Above this many candidates the exact search switches from enumeration to branch and bound.
 MAX_EXHAUSTIVE = 20
@@ -91,16 +94,19 @@ def candidate_terms(record: ModalRecord, states: ModalStates, library: str, add:
 
 def _best_parameter(record: ModalRecord, states: ModalStates, effects: Sequence[str],
                     modes: Sequence[int], name: str, known: Mapping[str, float], seed: int) -> float:
-    r = record.mode - 1
+    """The parameter of ``name`` that fits best with the whole library in the model."""
     others = [e for e in effects if not effect(e).parameter or e in known]
-    scores = {}
-    for value in candidate_parameters(name, states.p_band[states.window, r],
-                                      states.v_band[states.window, r]):
+
+    def score(value: float) -> float:
         terms = build_library(others + [name], modes, record.mode, {**known, name: value})
         problem = regression_problem(record, states, terms, seed)
         columns = list(range(problem.n_candidates))
-        scores[float(value)] = problem.score(columns, problem.fit(columns))
-    return min(scores, key=scores.get)
+        try:
+            return problem.score(columns, problem.fit(columns))
+        except IdentificationError:
+            return float("inf")
+
+    return estimate_parameter(name, states, record.mode, score)[0]
 
 
 def search(problem: RegressionProblem) -> SearchResult:
@@ -111,7 +117,7 @@ def search(problem: RegressionProblem) -> SearchResult:
 
 
 def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (),
-             modes: Sequence[int] | None = None, seed: int = 0,
+             modes: Sequence[int] | None = None, seed: int = DEFAULT_SEED,
              band_hz: tuple[float, float] | None = None, start: float | None = None,
              params: Mapping[str, float] | None = None) -> Identification:
     """Identify the nonlinear modal equation of the appropriated mode of a record.
@@ -152,7 +158,7 @@ def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (
         library=problem.names,
         validation={"nmse_equation": result.selection.nmse_valid, **validation},
         validity=validity_range(states, terms, modes),
-        extra={"band_hz": list(states.band_hz), "seed": seed, "modes": list(modes)})
+        settings=Settings(band_hz=states.band_hz, seed=seed, modes=modes, start=start))
     return Identification(equation, problem, result, states, simulated)
 
 
@@ -161,10 +167,7 @@ def _retained(modes: Sequence[int] | None, states: ModalStates, record: ModalRec
     if not modes:
         return responding_modes(states, record.mode)
     modes = tuple(sorted(set(modes)))
-    n_modes = record.mass.shape[0]
-    outside = [m for m in modes if not 1 <= m <= n_modes]
-    if outside:
-        raise OptionError(f"retained mode {outside[0]} is outside the record's modes 1..{n_modes}")
+    check_modes(record, modes, "retained mode")
     if record.mode not in modes:
         raise OptionError(f"the retained modes {modes} must include the appropriated mode {record.mode}")
     return modes
@@ -193,13 +196,11 @@ def simulation_scores(record: ModalRecord, states: ModalStates, problem: Regress
     """
     r = record.mode - 1
     dt = record.t[1] - record.t[0]
-    names = list(selection.terms)
+    equation = ModalEquation(mode=record.mode, mass=float(record.mass[r]), c=selection.forced["c"],
+                             k=selection.forced["k"],
+                             terms={name: selection.coefficients[name] for name in selection.terms})
     try:
-        response = simulate_equation(
-            record.mass[r], selection.forced["c"], selection.forced["k"],
-            encode([parse_term(n) for n in names]),
-            np.array([selection.coefficients[n] for n in names]), record.mode,
-            record.force[:, r], states.p, states.v, dt, names=names)
+        response = simulate_mode(equation, record.force[:, r], states.p, states.v, dt)
     except IntegrationError as diverged:
         amplitude = diverged.amplitude if np.isfinite(diverged.amplitude) else None
         return None, {"nmse_simulation": None, "mse_paper": None,
@@ -208,9 +209,8 @@ def simulation_scores(record: ModalRecord, states: ModalStates, problem: Regress
     simulated = band_limit(response.p, dt, states.band_hz)
     rows = np.flatnonzero(states.window)[problem.valid]
     measured = states.p_band[rows, r]
-    nonzero = measured != 0.0
-    paper = float(np.mean(((measured[nonzero] - simulated[rows][nonzero]) / measured[nonzero]) ** 2))
-    return simulated, {"nmse_simulation": nmse(measured, simulated[rows]), "mse_paper": paper}
+    return simulated, {"nmse_simulation": nmse(measured, simulated[rows]),
+                       "mse_paper": mse_paper(measured, simulated[rows])}
 
 
 def validity_range(states: ModalStates, terms: Sequence[Term], modes: Sequence[int]) -> dict:

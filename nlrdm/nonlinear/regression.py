@@ -18,22 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from nlrdm.errors import IdentificationError, OptionError
-
-
-def nmse(y: np.ndarray, y_hat: np.ndarray) -> float:
-    """Normalised mean square error in percent.
-
-    ``100 * sum((y - y_hat)^2) / (N * var(y))``: under 5 % is a good model, under 1 % excellent.
-
-    Parameters
-    ----------
-    y, y_hat : ndarray, shape (N,)
-        Measured and predicted values.
-    """
-    variance = float(np.var(y))
-    if variance == 0.0:
-        raise IdentificationError("NMSE is undefined: the measured signal is constant")
-    return float(100.0 * np.mean((y - y_hat) ** 2) / variance)
+from nlrdm.metrics import nmse
 
 
 def split_half(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

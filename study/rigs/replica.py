@@ -42,6 +42,7 @@ from nlrdm.errors import OptionError
 from nlrdm.linear.frf import FRF
 from nlrdm.model.equation import ExtendedModalModel, ModalEquation
 from nlrdm.records import PhysicalRecord
+from nlrdm.simulation.models import simulate_model
 from nlrdm.simulation.rk4 import ModalResponse
 from study.rigs.wing import (
     OVERSAMPLE,
@@ -189,8 +190,8 @@ class ReplicaRig:
         """
         force = checked_force(force, 2)
         modal_force = oversampled(force @ self.shapes_at_shakers, OVERSAMPLE)
-        response = self.model.simulate(modal_force, 1.0 / (OVERSAMPLE * self.fs),
-                                       substeps=max(1, substeps // OVERSAMPLE), bound=_BOUND)
+        response = simulate_model(self.model, modal_force, 1.0 / (OVERSAMPLE * self.fs),
+                                  substeps=max(1, substeps // OVERSAMPLE), bound=_BOUND)
         return ModalResponse(*(a[::OVERSAMPLE] for a in (response.p, response.v, response.a)))
 
     def simulate(self, force: np.ndarray, noise: float = 0.0, seed: int = 0) -> PhysicalRecord:

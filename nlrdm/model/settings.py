@@ -1,0 +1,75 @@
+"""How an equation was identified: what a diagnosis needs to rebuild the same regression problem.
+
+Saved with the equation (DESIGN.md keys ``band_hz``, ``seed``, ``modes``, and ``start``), checked
+when it is built, so a model file with a bad setting is refused by name before any work starts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from nlrdm.errors import RecordError
+
+DEFAULT_SEED = 0
+"""Seed of the random half split when none is given."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Identification settings of one modal equation.
+
+    Parameters
+    ----------
+    band_hz : (float, float)
+        Integration band (Hz), ``0 <= lo < hi``.
+    seed : int
+        Seed of the random half split, ``>= 0``.
+    modes : tuple of int
+        Retained nonlinear modes (1-based, ascending).
+    start : float or None
+        First fitted time (s); None for the pipeline's default (half the peak response).
+    """
+
+    band_hz: tuple[float, float]
+    seed: int = DEFAULT_SEED
+    modes: tuple[int, ...] = ()
+    start: float | None = None
+
+    def __post_init__(self) -> None:
+        band = self.band_hz
+        if not (len(band) == 2 and all(map(_is_number, band)) and 0.0 <= band[0] < band[1]):
+            raise RecordError(f"'band_hz' {list(band)!r} is not two frequencies (Hz), 0 <= lo < hi")
+        if not (_is_integer(self.seed) and self.seed >= 0):
+            raise RecordError(f"'seed' {self.seed!r} is not an integer >= 0")
+        if not all(_is_integer(m) and m >= 1 for m in self.modes):
+            raise RecordError(f"'modes' {list(self.modes)!r} is not a list of mode numbers")
+        if self.start is not None and not _is_number(self.start):
+            raise RecordError(f"'start' {self.start!r} is not a time (s)")
+
+    def to_dict(self) -> dict:
+        """JSON form: ``band_hz``, ``seed``, ``modes`` and, when set, ``start``."""
+        data = {"band_hz": list(self.band_hz), "seed": self.seed, "modes": list(self.modes)}
+        return data if self.start is None else {**data, "start": self.start}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Settings | None:
+        """The settings recorded in a model file's JSON; None when it records none (a linear mode)."""
+        if "band_hz" not in data:
+            extra = [key for key in ("seed", "modes", "start") if key in data]
+            if extra:
+                raise RecordError(f"'{extra[0]}' is recorded without 'band_hz'")
+            return None
+        band, modes = data["band_hz"], data.get("modes", [])
+        if not isinstance(band, list) or not isinstance(modes, list):
+            raise RecordError(f"'band_hz' {band!r} and 'modes' {modes!r} must be lists")
+        return cls(band_hz=tuple(band), seed=data.get("seed", DEFAULT_SEED), modes=tuple(modes),
+                   start=data.get("start"))
+
+
+def _is_integer(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
