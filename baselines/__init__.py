@@ -1,7 +1,7 @@
 """The competing structure-selection methods behind one interface.
 
 Every method is a pure function ``select_<name>(problem, **options) -> Selection`` on the same
-:class:`nlrdm.regression.RegressionProblem` (same columns, same half split), with ``c`` and ``k``
+:class:`nlrdm.nonlinear.regression.RegressionProblem` (same columns, same half split), with ``c`` and ``k``
 always in the model. By default each method generates its path of candidate models on the
 training half and the model is chosen along that path by the exhaustive search's tolerance rule
 on the validation half (:func:`baselines._path.choose_on_path`); each also offers its classical
@@ -30,7 +30,8 @@ METHODS: dict[str, Callable[..., Selection]] = {
     "backward": select_backward,
     "orthogonal": select_orthogonal,
 }
-"""Method name -> selection function; ``"exhaustive"`` is the core's :mod:`nlrdm.search`."""
+"""Method name -> selection function; ``"exhaustive"`` is the core's
+:func:`~nlrdm.nonlinear.selection.exhaustive.select_exhaustive`."""
 
 
 def select(method: str, problem: RegressionProblem, **options) -> Selection:

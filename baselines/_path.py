@@ -76,8 +76,8 @@ def choose_on_path(sizes: Sequence[int], nmse_valid: Sequence[float],
                    tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> int:
     """Index of the smallest model whose validation NMSE is within tolerance of the path's best.
 
-    The exhaustive search's rule (:func:`nlrdm.search.choose_size`) applied to the best model of
-    each size on the path: a size is acceptable when its best NMSE is at most
+    The exhaustive search's rule (:func:`~nlrdm.nonlinear.selection.rules.choose_size`) applied
+    to the best model of each size on the path: a size is acceptable when its best NMSE is at most
     ``best * (1 + relative) + absolute`` (NMSE in %), the smallest acceptable size wins, and within
     it the model with the lower NMSE.
 
@@ -88,7 +88,8 @@ def choose_on_path(sizes: Sequence[int], nmse_valid: Sequence[float],
     nmse_valid : sequence of float
         Validation NMSE (%) of each model; ``inf`` marks a model that could not be fitted.
     tolerance : (float, float)
-        Relative and absolute (NMSE %) tolerance, as in :func:`nlrdm.search.exhaustive_search`.
+        Relative and absolute (NMSE %) tolerance, as in
+        :func:`~nlrdm.nonlinear.selection.exhaustive.exhaustive_search`.
     """
     if len(tolerance) != 2 or min(tolerance) < 0.0:
         raise OptionError(f"tolerance must be (relative, absolute) >= 0, got {tolerance}")

@@ -10,6 +10,7 @@ import argparse
 import dataclasses
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from nlrdm.errors import NlrdmError, OptionError, RecordError
@@ -20,6 +21,7 @@ from nlrdm.nonlinear.library import EFFECTS, LIBRARIES
 from nlrdm.records import ModalRecord, check_band, check_decayed, check_modes
 
 if TYPE_CHECKING:  # the command line imports the heavy modules only when a command needs them
+    from nlrdm.diagnosis.suspects import DiagnosisReport
     from nlrdm.linear.modal import ModalModel
     from nlrdm.model.equation import ModalEquation
     from nlrdm.model.settings import Settings
@@ -191,9 +193,20 @@ def _diagnose(args: argparse.Namespace) -> int:
     record = _modal_record(args.record, args.modal, equation.mode)
     _check_model_settings(args.model, equation.settings, record)
     _warn_if_ringing(args.record, record)
-    report = diagnose(record, equation, seed=args.seed, plots=args.plots)
+    report = diagnose(record, equation, seed=args.seed)
+    if args.plots:
+        report = dataclasses.replace(report, figures=_diagnosis_figures(report, args.plots))
     _print(args, report.to_dict(), report.summary())
     return 0
+
+
+def _diagnosis_figures(report: DiagnosisReport, folder: str) -> tuple[str, ...]:
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: no display is needed or wanted
+    from nlrdm.plotting.diagnosis import diagnosis_figures
+
+    return tuple(str(path) for path in diagnosis_figures(report, Path(folder)))
 
 
 def _load_equation(path: str) -> ModalEquation:

@@ -14,7 +14,7 @@ from pathlib import Path
 from nlrdm.diagnosis.ladder import Rung, ladder
 from nlrdm.diagnosis.suspects import RULE_FLOOR_FACTOR, RULE_RELATIVE
 from nlrdm.nonlinear.transform import to_modal
-from nlrdm.plotting.diagnosis import ladder_figure
+from nlrdm.plotting.diagnosis import diagnosis_figures, ladder_figure
 from study.rigs.burst import appropriated_burst
 from study.rigs.wing import wing_rig
 
@@ -40,8 +40,9 @@ def rig_ladder(mode: int, out_dir: Path) -> tuple[list[Rung], dict[str, float]]:
     linear = rig.modes(5)
     test = appropriated_burst(rig, mode, noise=NOISE, seed=SEED + mode)
     record = to_modal(test.record, linear.shapes, linear.shapes_at_shakers, linear.modal_mass, mode)
-    rungs = ladder(record, "cubic", seed=SEED, max_rungs=3, plots=out_dir,
-                   prefix=f"{PREFIX}mode{mode}_", modes=RETAINED, start=test.t1)
+    rungs = ladder(record, "cubic", seed=SEED, max_rungs=3, modes=RETAINED, start=test.t1)
+    for k, rung in enumerate(rungs, start=1):
+        diagnosis_figures(rung.report, out_dir, f"{PREFIX}mode{mode}_rung{k}_")
     truth = next(t for t in rig.modal_truth(RETAINED) if t.mode == mode).terms
     return rungs, truth
 

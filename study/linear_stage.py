@@ -24,7 +24,8 @@ from nlrdm.linear.appropriation import mmif, quadrature_index
 from nlrdm.linear.decay import decay_curve
 from nlrdm.linear.frf import FRF, h1_frf
 from nlrdm.linear.homogeneity import Homogeneity, homogeneity_check
-from nlrdm.linear.modal import ModalModel, mac, modal_model_from_frf
+from nlrdm.linear.mac import mac
+from nlrdm.linear.modal import ModalModel, modal_model_from_frf
 from nlrdm.linear.polymax import Stabilization, stabilization_diagram
 from nlrdm.linear.signals import apply_pattern, burst_random, stepped_sine, stepped_sine_schedule
 from nlrdm.linear.stepped import SteppedResponse, harmonic_fit, jump_frequencies, stepped_response

@@ -1,7 +1,10 @@
 """Test-session settings shared by every test module."""
 
+import matplotlib
 import pytest
 from threadpoolctl import threadpool_limits
+
+matplotlib.use("Agg")  # the library leaves the backend to its caller; tests draw to files only
 
 
 @pytest.fixture(autouse=True, scope="session")

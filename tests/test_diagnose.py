@@ -1,7 +1,7 @@
 """Diagnosis on data with a hidden physical effect (issue 6).
 
 Every record here is generated in modal space with a known equation (one mode, or two coupled
-modes), forced by a burst sine, integrated by ``nlrdm.simulate.simulate_modal`` and passed through
+modes), forced by a burst sine, integrated by ``nlrdm.simulation.rk4.simulate_modal`` and passed through
 the same pipeline as a measured one: accelerations with noise, integrated in the frequency domain.
 The starting model lacks the hidden effect; the diagnosis must name it first and adding it must at
 least halve the validation NMSE. On data with nothing missing, no suspect may claim a large cut.
@@ -24,10 +24,11 @@ from nlrdm.linear.signals import burst_envelope, burst_sine
 from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import Settings
 from nlrdm.model.terms import encode, parse_term
-from nlrdm.nonlinear.identify import identify, regression_problem, search
+from nlrdm.nonlinear.identify import identify, regression_problem, search_structure
 from nlrdm.nonlinear.library import build_library
 from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_half
 from nlrdm.nonlinear.states import modal_states
+from nlrdm.plotting.diagnosis import diagnosis_figures
 from nlrdm.records import ModalRecord
 from nlrdm.simulation.rk4 import simulate_modal
 
@@ -67,7 +68,7 @@ def start_model(record: ModalRecord, effects: tuple[str, ...], seed: int = 0) ->
     modes = tuple(range(1, record.mass.size + 1))
     terms = build_library(effects, modes, record.mode) if effects else []
     problem = regression_problem(record, states, terms, seed)
-    selection = search(problem).selection if terms else Selection.refit(problem, "linear", (), 0.0)
+    selection = search_structure(problem).selection if terms else Selection.refit(problem, "linear", (), 0.0)
     return ModalEquation(mode=record.mode, mass=float(record.mass[0]), c=selection.forced["c"],
                          k=selection.forced["k"], terms=dict(selection.coefficients),
                          library=problem.names,
@@ -242,7 +243,8 @@ def test_placebo_floor_of_noise_columns_is_tiny():
 def test_report_to_dict_is_json_and_summary_names_the_verdict(tmp_path):
     _, options, _ = HIDDEN["quadratic_stiffness-one-mode"]
     record = modal_record(**options)
-    report = diagnose(record, identify(record, "cubic", seed=0).equation, plots=tmp_path)
+    report = diagnose(record, identify(record, "cubic", seed=0).equation)
+    diagnosis_figures(report, tmp_path)
     data = json.loads(json.dumps(report.to_dict()))
     assert data["measure"] == "equation"
     assert data["nmse"] == pytest.approx(report.nmse, rel=1e-12)
@@ -279,11 +281,11 @@ def test_model_of_another_mode_is_refused():
 
 
 @pytest.mark.slow
-def test_ladder_accepts_quadratic_stiffness_then_finds_nothing(tmp_path):
+def test_ladder_accepts_quadratic_stiffness_then_finds_nothing():
     _, options, _ = HIDDEN["quadratic_stiffness-two-modes"]
     record = modal_record(**options)
-    rungs = ladder(record, "cubic", seed=2, max_rungs=3, plots=tmp_path)
+    rungs = ladder(record, "cubic", seed=2, max_rungs=3)
     assert [r.effects for r in rungs] == [(), ("quadratic_stiffness",)]
     assert rungs[1].nmse_equation <= 0.5 * rungs[0].nmse_equation
     assert rungs[-1].report.verdict == "nothing missing"
-    assert (tmp_path / "rung2_response.png").exists()
+    assert rungs[1].equation.settings.modes == rungs[0].equation.settings.modes

@@ -10,7 +10,8 @@ from mdof_fixture import burst_records, chain, unit_max_shapes
 
 from nlrdm.errors import OptionError, RecordError
 from nlrdm.linear.frf import h1_frf
-from nlrdm.linear.modal import ModalModel, estimate_modal_model, mac
+from nlrdm.linear.mac import mac
+from nlrdm.linear.modal import ModalModel, estimate_modal_model
 from nlrdm.linear.polymax import pick_poles, stabilization_diagram
 
 

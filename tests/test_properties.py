@@ -4,10 +4,10 @@ Hypothesis draws the systems (derandomized, so every run sees the same examples)
 
 * two-mode modal equations with a random sparse subset of the cubic library (Eq. 14 for two
   modes), simulated under an appropriated burst with exact ``disp``/``vel`` — the whole
-  nonlinear stage (:func:`nlrdm.identify.identify`) must return the true terms, coefficients,
+  nonlinear stage (:func:`nlrdm.nonlinear.identify.identify`) must return the true terms, coefficients,
   ``c`` and ``k``;
-* random regression problems with a sparse exact truth — :func:`nlrdm.search.exhaustive_search`
-  must return it.
+* random regression problems with a sparse exact truth —
+  :func:`~nlrdm.nonlinear.selection.exhaustive.exhaustive_search` must return it.
 
 and through the command line: any JSON in a model file (``nlrdm diagnose --model``) or a modal
 model file (``nlrdm identify --modal``) gives a result or a one-line error, never a traceback.

@@ -1,4 +1,4 @@
-"""Tests of nlrdm.signals: burst envelopes (Eq. 7-9), chirp (Eq. 13), burst random, stepped sine."""
+"""Tests of nlrdm.linear.signals: burst envelopes (Eq. 7-9), chirp (Eq. 13), burst random, stepped sine."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Tests of nlrdm.simulate and study.rigs.newmark: against analytic solutions, solve_ivp, finer steps."""
+"""Tests of nlrdm.simulation and study.rigs.newmark: against analytic solutions, solve_ivp, finer steps."""
 
 import numpy as np
 import pytest

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 from nlrdm.diagnosis.suspects import DiagnosisReport, diagnose
 from nlrdm.errors import OptionError
 from nlrdm.model.equation import ModalEquation
+from nlrdm.model.settings import DEFAULT_SEED
 from nlrdm.nonlinear.identify import identify
 from nlrdm.records import ModalRecord
 
@@ -46,10 +46,9 @@ class Rung:
         return self.report.nmse_simulation
 
 
-def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs: int = 3,
-           plots: str | Path | None = None, prefix: str = "",
+def ladder(record: ModalRecord, library: str = "cubic", seed: int = DEFAULT_SEED, max_rungs: int = 3,
            modes: Sequence[int] | None = None, start: float | None = None) -> list[Rung]:
-    """Identify, diagnose, add the confident top suspect, identify again (issue 6, step 3).
+    """Identify, diagnose, add the confident top suspect, identify again, each rung scored.
 
     Parameters
     ----------
@@ -60,10 +59,6 @@ def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs
         Seed of the random half split, the same for every rung.
     max_rungs : int
         Most rungs returned, the starting model included.
-    plots : path, optional
-        Folder for each rung's figures (``<prefix>rung<k>_*.png``).
-    prefix : str
-        Prefix of the figure names.
     modes : sequence of int, optional
         Retained nonlinear modes; default those responding in the record.
     start : float, optional
@@ -83,7 +78,7 @@ def ladder(record: ModalRecord, library: str = "cubic", seed: int = 0, max_rungs
         found = identify(record, library=library, add=added, modes=modes, seed=seed, start=start,
                          params=params)
         modes = found.equation.settings.modes
-        report = diagnose(record, found.equation, seed, plots, f"{prefix}rung{len(rungs) + 1}_", start)
+        report = diagnose(record, found.equation, seed, start)
         rungs.append(Rung(tuple(added), found.equation, report))
         accepted = report.accepted
         if accepted is None or len(rungs) >= max_rungs:

@@ -3,7 +3,7 @@
 The residual of Eq. 10 (measured minus fitted restoring force) on the fitted window, with the
 worst windows classified by the force envelope (ramp-up, steady, decay) and the RMS residual
 binned against amplitude and velocity (:func:`compare`). Which effect is missing is asked of
-these residuals by :mod:`nlrdm.diagnose`.
+these residuals by :mod:`nlrdm.diagnosis.suspects`.
 """
 
 from __future__ import annotations
@@ -158,7 +158,7 @@ def compare(record: ModalRecord, states: ModalStates, problem: RegressionProblem
     record : ModalRecord
         The appropriated burst.
     states : ModalStates
-        Its modal states and fitted window, from :func:`nlrdm.identify.modal_states`.
+        Its modal states and fitted window, from :func:`nlrdm.nonlinear.states.modal_states`.
     problem : RegressionProblem
         The regression of the model's terms on the fitted window.
     selection : Selection

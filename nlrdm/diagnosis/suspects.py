@@ -1,12 +1,12 @@
-"""Where an identified modal equation fails, and which physical effect it is missing (issue 6).
+"""Where an identified modal equation fails, and which physical effect it is missing.
 
 Two questions, answered on the same data and the same random half split as the identification:
 
 1. **Where does it fail?** The residual of Eq. 10 (measured minus fitted restoring force) over
    time, with the worst windows classified by the force envelope (ramp-up, steady, decay), over
    the (p_r, v_r) plane, and binned against amplitude and velocity
-   (:func:`nlrdm.residuals.compare`).
-2. **What is missing?** Every effect of the catalog (:data:`nlrdm.library.EFFECTS`) not yet in
+   (:func:`nlrdm.diagnosis.residuals.compare`).
+2. **What is missing?** Every effect of the catalog (:data:`nlrdm.nonlinear.library.EFFECTS`) not yet in
    the model is tried: its terms are added to the model's terms, refitted on the training half
    and scored on the validation half (equation error: cheap and exact). Effects with a free
    parameter (friction smoothing, freeplay gap) have it estimated by the same score.
@@ -25,7 +25,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -111,7 +110,8 @@ class DiagnosisReport:
         Simulation NMSE (%) with the top suspect added (None if it diverged or none was tried).
     comparison : Comparison
     figures : tuple of str
-        Paths of the figures written.
+        Paths of the figures drawn of it (:func:`nlrdm.plotting.diagnosis.diagnosis_figures`),
+        set by the caller that drew them.
     """
 
     nmse: float
@@ -129,7 +129,7 @@ class DiagnosisReport:
         return self.suspects[0] if self.suspects and self.suspects[0].confident else None
 
     def to_dict(self) -> dict:
-        """JSON form (issue 6): ``nmse``, ``suspects``, ``not_identifiable``, ``verdict``, ..."""
+        """JSON form (DESIGN.md): ``nmse``, ``suspects``, ``not_identifiable``, ``verdict``, ..."""
         c = self.comparison
         return {
             "nmse": self.nmse, "measure": "equation",
@@ -326,7 +326,6 @@ def find_suspects(ctx: _Context, nmse_before: float) -> tuple[tuple[Suspect, ...
 
 
 def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = None,
-             plots: str | Path | None = None, prefix: str = "",
              start: float | None = None) -> DiagnosisReport:
     """Compare a modal equation with the measurement and name the effect it is missing.
 
@@ -339,10 +338,6 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
         first fitted time) fix the candidate effects already tried and the regression problem.
     seed : int, optional
         Seed of the random half split; default the model's.
-    plots : path, optional
-        Folder to write the figures into (created if needed).
-    prefix : str
-        Prefix of the figure file names.
     start : float, optional
         First fitted time (s), as given to :func:`~nlrdm.nonlinear.identify.identify`; default
         the model's ``settings.start`` if recorded, else the pipeline's (half the peak response).
@@ -360,15 +355,8 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
     freq = float(np.sqrt(selection.forced["k"] / equation.mass) / (2.0 * np.pi)) \
         if selection.forced["k"] > 0 else equation.frequency_hz
     comparison = compare(ctx.record, ctx.states, problem, selection, simulated, freq)
-    report = DiagnosisReport(selection.nmse_valid, scores["nmse_simulation"], suspects, hidden,
-                             verdict, after, comparison)
-    if plots is None:
-        return report
-    from nlrdm.plotting.diagnosis import diagnosis_figures
-
-    figures = diagnosis_figures(report, Path(plots), prefix)
-    return DiagnosisReport(report.nmse, report.nmse_simulation, suspects, hidden, verdict, after,
-                           comparison, tuple(str(f) for f in figures))
+    return DiagnosisReport(selection.nmse_valid, scores["nmse_simulation"], suspects, hidden,
+                           verdict, after, comparison)
 
 
 def _simulation_after(ctx: _Context, suspect: Suspect) -> float | None:

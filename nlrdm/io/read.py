@@ -1,7 +1,7 @@
 """Reading and writing records and results: the boundary where files enter and leave nlrdm.
 
 Formats, chosen by the file suffix: ``.npz`` with exactly the keys of DESIGN.md; ``.csv`` /
-``.txt`` with a header (convention in :mod:`nlrdm.formats`); ``.uff`` / ``.unv`` UFF 58 time
+``.txt`` with a header (convention in :mod:`nlrdm.io.formats`); ``.uff`` / ``.unv`` UFF 58 time
 series (physical records only). What makes a record valid is :mod:`nlrdm.records`'; its
 :class:`PhysicalRecord` and :class:`ModalRecord` are re-exported here. Every problem with a file
 is a :class:`~nlrdm.errors.RecordError` naming the file. Every writer is atomic: a temporary
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from nlrdm.errors import OptionError, RecordError
-from nlrdm.io import formats
+from nlrdm.io.formats import read_csv, read_uff
 from nlrdm.records import (
     MODAL_KEYS,
     MODAL_OPTIONAL_KEYS,
@@ -119,7 +119,7 @@ def read_physical(path: PathLike, *, shaker_sensor: Sequence[int] | None = None
     ----------
     path : str or PathLike
         ``.npz`` (keys exactly t, force, accel, shaker_sensor), ``.csv``/``.txt`` or
-        ``.uff``/``.unv`` (conventions in :mod:`nlrdm.formats`).
+        ``.uff``/``.unv`` (conventions in :mod:`nlrdm.io.formats`).
     shaker_sensor : sequence of int, optional
         0-based sensor of each shaker; overrides the file's (needed for a CSV without a
         ``# shaker_sensor:`` line, or a UFF file whose channels are not collocated by node).
@@ -145,7 +145,7 @@ def read_modal(path: PathLike, *, mass: Sequence[float] | None = None,
     ----------
     path : str or PathLike
         ``.npz`` (keys t, force, accel, mass, mode, optionally disp, vel) or ``.csv``/``.txt``
-        (convention in :mod:`nlrdm.formats`).
+        (convention in :mod:`nlrdm.io.formats`).
     mass : sequence of float, optional
         Modal masses, kg (R,); override the file's.
     mode : int, optional
@@ -220,9 +220,9 @@ def _raw_arrays(path: Path, collocate: bool) -> dict[str, Any]:
         if kind == "npz":
             return _load_npz(path)
         if kind == "csv":
-            arrays = formats.read_csv(path, str(path))
+            arrays = read_csv(path, str(path))
         else:
-            arrays = formats.read_uff(path, str(path), collocate=collocate)
+            arrays = read_uff(path, str(path), collocate=collocate)
     except OSError as err:
         raise RecordError(f"{path}: cannot read ({err.strerror})") from None
     arrays["t"] = regular_time(arrays["t"], str(path))

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from nlrdm.errors import NlrdmError, OptionError
-from nlrdm.io import formats
+from nlrdm.io.formats import format_csv, write_uff
 from nlrdm.io.read import file_format
 from nlrdm.records import (
     MODAL_OPTIONAL_KEYS,
@@ -153,13 +153,13 @@ def write_physical(path: PathLike, record: PhysicalRecord, *,
         return
     with _atomic(path, inputs) as temporary:
         if kind == "csv":
-            text = formats.format_csv({"t": record.t, "force": record.force,
+            text = format_csv({"t": record.t, "force": record.force,
                                        "accel": record.accel},
                                       {"shaker_sensor": record.shaker_sensor},
                                       "nlrdm physical record")
             temporary.write_text(text, encoding="utf-8")
         else:
-            formats.write_uff(temporary, record.t, record.force, record.accel,
+            write_uff(temporary, record.t, record.force, record.accel,
                               record.shaker_sensor)
 
 
@@ -171,7 +171,7 @@ def write_modal(path: PathLike, record: ModalRecord, *, inputs: Iterable[PathLik
     if kind == "npz":
         write_npz(path, inputs=inputs, mass=record.mass, mode=np.int64(record.mode), **arrays)
     elif kind == "csv":
-        text = formats.format_csv(arrays, {"mass": record.mass, "mode": record.mode},
+        text = format_csv(arrays, {"mass": record.mass, "mode": record.mode},
                                   "nlrdm modal record")
         with _atomic(path, inputs) as temporary:
             temporary.write_text(text, encoding="utf-8")

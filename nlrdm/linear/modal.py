@@ -1,9 +1,9 @@
 """Linear modal model from burst-random records: poles, real mode shapes, modal masses.
 
-Pipeline of :func:`estimate_modal_model`: H1 FRF matrix (``nlrdm.frf``) -> PolyMAX stabilization
-and automatic pole picking (``nlrdm.polymax``) -> LSFD residues at every sensor/shaker with
+Pipeline of :func:`estimate_modal_model`: H1 FRF matrix (``nlrdm.linear.frf``) -> PolyMAX stabilization
+and automatic pole picking (``nlrdm.linear.polymax``) -> LSFD residues at every sensor/shaker with
 lower and upper residual terms -> real normal-mode shapes and modal masses -> MMIF force
-patterns (``nlrdm.appropriate``).
+patterns (``nlrdm.linear.appropriation``).
 
 Shape convention (the whole project): each shape is scaled to unit maximum absolute value over
 the sensors and is positive at the sensor collocated with shaker 1; ``modal_mass`` is
@@ -243,7 +243,7 @@ def real_modes(res: Residues, shaker_sensor: np.ndarray) -> tuple[np.ndarray, np
     return np.array(shapes).T, np.array(masses), np.array(realness)
 
 
-def default_band(frf: FRF, floor: float = 1e-3, margin: float = 0.05) -> tuple[float, float]:
+def excited_band(frf: FRF, floor: float = 1e-3, margin: float = 0.05) -> tuple[float, float]:
     """Band (Hz) where the force power exceeds ``floor`` x its peak, ``margin`` in at each end."""
     excited = frf.freq_hz[frf.force_power > floor * frf.force_power.max()]
     if excited.size < 2:
@@ -263,13 +263,13 @@ def estimate_modal_model(records: Sequence[TimeRecord], band_hz: tuple[float, fl
         ``t`` (N,), ``force`` (N, S), ``accel`` (N, n_sensors), ``shaker_sensor`` (S,); FRFs are
         averaged across them.
     band_hz : (float, float), optional
-        Analysis band (Hz). Default: the excited band (:func:`default_band`).
+        Analysis band (Hz). Default: the excited band (:func:`excited_band`).
     n_modes : int, optional
         Keep the ``n_modes`` lowest modes of the band. Default: every physical mode found.
     max_order : int
         Highest PolyMAX order of the stabilization diagram.
     nfft, window
-        Passed to :func:`nlrdm.frf.h1_frf`.
+        Passed to :func:`nlrdm.linear.frf.h1_frf`.
 
     Returns
     -------
@@ -291,7 +291,7 @@ def modal_model_from_frf(frf: FRF, shaker_sensor: np.ndarray,
     damped poles shadowing a lightly damped one (:func:`_shadowed`); the rest are refitted. With
     ``n_modes`` the lowest ``n_modes`` of the remaining modes are kept.
     """
-    band = default_band(frf) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
+    band = excited_band(frf) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
     if not 0 < band[0] < band[1]:
         raise OptionError(f"band {band_hz} Hz must satisfy 0 < low < high")
     if n_modes is not None and n_modes < 1:
@@ -346,9 +346,3 @@ def _shaker_sensor(records: Sequence[TimeRecord]) -> np.ndarray:
     if len(sensors) != 1:
         raise RecordError(f"records disagree on shaker_sensor: {sorted(sensors)}")
     return np.array(sensors.pop(), dtype=int)
-
-
-def mac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """MAC matrix (n_a, n_b) between the columns of two real or complex shape matrices."""
-    num = np.abs(a.conj().T @ b) ** 2
-    return num / np.outer(np.sum(np.abs(a) ** 2, axis=0), np.sum(np.abs(b) ** 2, axis=0))

@@ -19,6 +19,7 @@ import numpy as np
 
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.linear.frf import FRF
+from nlrdm.linear.mac import mac
 
 FREQ_TOL = 0.01
 DAMP_TOL = 0.05
@@ -252,11 +253,6 @@ def _stability(lam: np.ndarray, vec: np.ndarray, previous) -> np.ndarray:
         if abs(z0[j] - z[i]) > DAMP_TOL * z[i]:
             continue
         code[i] = 2
-        if _mac(vec[:, i], prev_vec[:, j]) >= MAC_TOL:
+        if mac(vec[:, i], prev_vec[:, j])[0, 0] >= MAC_TOL:
             code[i] = 3
     return code
-
-
-def _mac(a: np.ndarray, b: np.ndarray) -> float:
-    """Modal assurance criterion of two complex vectors."""
-    return float(np.abs(np.vdot(a, b)) ** 2 / (np.vdot(a, a).real * np.vdot(b, b).real))

@@ -19,7 +19,7 @@ from nlrdm.linear.frf import TimeRecord
 
 
 class Step(Protocol):
-    """One step of a schedule (e.g. ``nlrdm.signals.SteppedSineStep``)."""
+    """One step of a schedule (e.g. ``nlrdm.linear.signals.SteppedSineStep``)."""
 
     freq_hz: float
     measure_start: int
@@ -94,7 +94,7 @@ def stepped_response(record: TimeRecord, schedule: Sequence[Step]) -> SteppedRes
         ``t`` (N,), ``force`` (N, S), ``accel`` (N, n_sensors).
     schedule : sequence of steps
         ``freq_hz``, ``measure_start``, ``stop`` (sample indices of the measurement window),
-        as made by ``nlrdm.signals.stepped_sine_schedule``.
+        as made by ``nlrdm.linear.signals.stepped_sine_schedule``.
 
     Returns
     -------

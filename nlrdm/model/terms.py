@@ -1,13 +1,12 @@
-"""Candidate terms of a modal restoring force, and the named physical effects they stand for.
+"""Terms of a modal restoring force: factors, generated names, parsing, and compiled evaluation.
 
 A term is a product of factors of the modal displacements ``p`` and velocities ``v``; its name is
 generated from its factors (DESIGN.md): displacement factors before velocity factors, kinds in a
 fixed order, mode index ascending — ``p1^3``, ``p1^2*p2``, ``v1*|v1|``, ``sign(v1)``,
 ``tanh(v1/0.001)``, ``gap(p1,0.002)``, and ``1`` for the constant.
 
-A library is built from effects (``cubic_stiffness``, ``quadratic_damping``, ...), so that a
-diagnosis can speak of physics, not of columns. The default library ``cubic`` is the paper's
-Eq. 14: the ten cubic monomials of three retained nonlinear modes.
+The named physical effects built from these terms, and the libraries, are
+:mod:`nlrdm.nonlinear.library`.
 """
 
 from __future__ import annotations

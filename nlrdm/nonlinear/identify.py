@@ -82,7 +82,7 @@ def candidate_terms(record: ModalRecord, states: ModalStates, library: str, add:
     """The library's terms plus the added effects', free parameters estimated on the data.
 
     A free parameter (friction smoothing, freeplay gap) is chosen among
-    :func:`~nlrdm.library.candidate_parameters` by the validation NMSE of the full library.
+    :func:`~nlrdm.nonlinear.library.candidate_parameters` by the validation NMSE of the full library.
     """
     effects = list(library_effects(library)) + [e for e in add if e not in library_effects(library)]
     chosen = dict(params or {})
@@ -109,7 +109,7 @@ def _best_parameter(record: ModalRecord, states: ModalStates, effects: Sequence[
     return estimate_parameter(name, states, record.mode, score)[0]
 
 
-def search(problem: RegressionProblem) -> SearchResult:
+def search_structure(problem: RegressionProblem) -> SearchResult:
     """The exact structure search: enumeration, or branch and bound for large libraries."""
     if problem.n_candidates <= MAX_EXHAUSTIVE:
         return exhaustive_search(problem)
@@ -147,7 +147,7 @@ def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (
     terms = candidate_terms(record, states, library, add, modes, seed, params)
     problem = regression_problem(record, states, terms, seed)
     check_library(problem)
-    result = search(problem)
+    result = search_structure(problem)
     simulated, validation = simulation_scores(record, states, problem, result.selection)
     equation = ModalEquation(
         mode=record.mode, mass=float(record.mass[record.mode - 1]),

@@ -43,7 +43,7 @@ class ModalStates:
 
 
 
-def default_band(record: ModalRecord) -> tuple[float, float]:
+def integration_band(record: ModalRecord) -> tuple[float, float]:
     """Integration band: from 40 % of the mode's linear frequency to 4.5 times it (under Nyquist).
 
     The lower edge removes the static and rigid-body content that accelerometers cannot integrate;
@@ -69,12 +69,12 @@ def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None
     ----------
     record : ModalRecord
     band_hz : (float, float), optional
-        Integration band (Hz); :func:`default_band` if omitted.
+        Integration band (Hz); :func:`integration_band` if omitted.
     start : float, optional
         First time fitted (s), the burst's t1; by default the time the response first reaches
         half its peak (the ramp-up is left out, as in the paper).
     """
-    band = band_hz or default_band(record)
+    band = band_hz or integration_band(record)
     check_band(record, band)
     dt = record.t[1] - record.t[0]
     if record.disp is not None and record.vel is not None:

@@ -1,25 +1,21 @@
-"""Figures of a diagnosis: where a modal equation fails and what adding an effect buys (issue 6).
+"""Figures of a diagnosis: where a modal equation fails and what adding an effect buys.
 
-Matplotlib with the Agg backend (no display needed); every function writes one PNG and returns
-its path. The inputs are the records of :mod:`nlrdm.diagnose` and :mod:`nlrdm.residuals`.
+Every function writes one PNG and returns its path; the caller chooses the matplotlib backend.
+The inputs are the records of :mod:`nlrdm.diagnosis.suspects`, :mod:`~nlrdm.diagnosis.ladder`
+and :mod:`~nlrdm.diagnosis.residuals`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-if TYPE_CHECKING:
-    from nlrdm.diagnosis.ladder import Rung
-    from nlrdm.diagnosis.residuals import Comparison
-    from nlrdm.diagnosis.suspects import DiagnosisReport
+from nlrdm.diagnosis.ladder import Rung
+from nlrdm.diagnosis.residuals import Comparison
+from nlrdm.diagnosis.suspects import RULE_RELATIVE, DiagnosisReport
 
 _PHASE_COLOURS = {"ramp-up": "tab:green", "steady": "tab:orange", "decay": "tab:blue"}
 _MAP_BINS = 24
@@ -102,8 +98,6 @@ def profiles_figure(c: Comparison, path: Path, mode: int) -> Path:
 
 def suspects_figure(report: DiagnosisReport, path: Path) -> Path:
     """Validation NMSE before and after adding each suspect effect, with the rule's threshold."""
-    from nlrdm.diagnosis.suspects import RULE_RELATIVE
-
     suspects = report.suspects[::-1]
     y = np.arange(len(suspects))
     after = np.array([s.nmse_after for s in suspects])

@@ -1,6 +1,6 @@
 """Figures of the nonlinear stage: restoring force surfaces (Figs. 14-16), fit against terms (Fig. 13).
 
-Matplotlib with the Agg backend; every function writes one PNG and returns its path.
+Every function writes one PNG and returns its path; the caller chooses the matplotlib backend.
 """
 
 from __future__ import annotations
@@ -8,11 +8,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 from nlrdm.nonlinear.identify import Identification
 

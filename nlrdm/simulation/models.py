@@ -22,17 +22,10 @@ def simulate_mode(equation: ModalEquation, force: ArrayLike, p_inputs: ArrayLike
     ----------
     equation : ModalEquation
         The equation of mode ``equation.mode``.
-    force : array_like, shape (N,)
-        Modal force of the mode (N) at the output samples.
-    p_inputs, v_inputs : array_like, shape (N, R)
-        Measured modal displacements (m) and velocities (m/s) of all modes; the simulated
-        mode's column gives only the initial state.
-    dt : float
-        Output sample interval (s).
-    substeps : int
-        RK4 steps per output sample.
-    bound : float
-        Largest admissible ``|p|`` or ``|v|``.
+    force, p_inputs, v_inputs, dt, substeps, bound
+        As :func:`~nlrdm.simulation.rk4.simulate_equation`: the mode's force (N,), every mode's
+        measured displacements and velocities (N, R), the sample interval (s), RK4 steps per
+        sample, and the largest admissible ``|p|`` or ``|v|``.
 
     Returns
     -------
@@ -58,16 +51,9 @@ def simulate_model(model: ExtendedModalModel, force: ArrayLike, dt: float, *,
     Parameters
     ----------
     model : ExtendedModalModel
-    force : array_like, shape (N, R)
-        Modal forces (N) at the output instants.
-    dt : float
-        Output sampling interval (s).
-    p0, v0 : array_like, shape (R,), optional
-        Initial modal displacements (m) and velocities (m/s); zero by default.
-    substeps : int
-        Fixed RK4 steps per output sample.
-    bound : float
-        Largest admissible ``|p|`` (m) or ``|v|`` (m/s): beyond it the response has diverged.
+    force, dt, p0, v0, substeps, bound
+        As :func:`~nlrdm.simulation.rk4.simulate_modal`: modal forces (N, R), the sample interval
+        (s), the initial state (zero by default), RK4 steps per sample, the divergence bound.
 
     Returns
     -------

@@ -2,7 +2,7 @@
 
 :func:`simulate_modal`, :func:`simulate_equation`, :func:`simulate_equations_batch` integrate
 identified modal equations ``m a + c v + k p + sum_j A_j term_j(p, v) = f`` (Eq. 15) by fixed
-step classical Runge-Kutta (RK4), the terms evaluated by :func:`nlrdm.library.term_values`.
+step classical Runge-Kutta (RK4), the terms evaluated by :func:`nlrdm.model.terms.term_values`.
 Physical finite-element models are integrated by :mod:`study.rigs.newmark`.
 
 Forces are given at the output samples and interpolated linearly within a step. A response
@@ -204,7 +204,7 @@ def simulate_modal(mass: ArrayLike, c: ArrayLike, k: ArrayLike, code: TermCode,
     mass, c, k : array_like, shape (R,)
         Modal mass (kg), damping (N s/m) and stiffness (N/m).
     code : TermCode
-        The terms, from :func:`nlrdm.library.encode`.
+        The terms, from :func:`nlrdm.model.terms.encode`.
     coeffs : array_like, shape (R, n_terms)
         Term coefficients, with the sign of the left-hand side.
     force : array_like, shape (N, R)
@@ -262,7 +262,7 @@ def simulate_equation(mass: float, c: float, k: float, code: TermCode, coeffs: A
     mass, c, k : float
         Modal mass (kg), damping (N s/m) and stiffness (N/m) of the mode.
     code : TermCode
-        The terms, from :func:`nlrdm.library.encode`.
+        The terms, from :func:`nlrdm.model.terms.encode`.
     coeffs : array_like, shape (n_terms,)
     mode : int
         The simulated mode, from 1.
@@ -323,7 +323,7 @@ def simulate_equations_batch(mass: float, c: ArrayLike, k: ArrayLike, code: Term
     c, k : float or array_like, shape (n_models,)
         Damping (N s/m) and stiffness (N/m) of each model.
     code : TermCode
-        The candidate terms, from :func:`nlrdm.library.encode`.
+        The candidate terms, from :func:`nlrdm.model.terms.encode`.
     coeffs : array_like, shape (n_models, n_terms)
     mode, force, p_inputs, v_inputs, dt, substeps, bound
         As :func:`simulate_equation`.

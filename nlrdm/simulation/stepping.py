@@ -1,6 +1,6 @@
 """What the fixed-step time integrators share: step and initial-state checks, status codes.
 
-:mod:`study.rigs.newmark` (physical models) and :mod:`nlrdm.simulate` (identified modal equations)
+:mod:`study.rigs.newmark` (physical models) and :mod:`nlrdm.simulation.rk4` (identified modal equations)
 both step a force given at output samples, start from a checked state and report a divergence
 by a status code from compiled code; the checks and codes live here once.
 """

@@ -12,7 +12,8 @@ strong terms) have high bounds and are cut.
 
 The walk returns, exactly, the ``keep_per_size`` smallest-RSS subsets of every size up to
 ``max_size``; then each size's kept subsets are scored on the validation half, and the best of
-each size and the rule's choice come out as from :func:`nlrdm.search.exhaustive_search`.
+each size and the rule's choice come out as from
+:func:`~nlrdm.nonlinear.selection.exhaustive.exhaustive_search`.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from numba import njit
 from nlrdm.errors import OptionError
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
 from nlrdm.nonlinear.selection.exhaustive import PIVOT_TOL, SearchResult, gram_problem, mask_columns
-from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, RULES, SizeBest, choose_model
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, RULES, SizeBest, choose_model, describe_rule
 
 BOUND_SLACK = 1e-10
 """Relative margin by which a bound must exceed the K-th best RSS to cut: round-off never cuts."""
@@ -177,7 +178,8 @@ def branch_and_bound_search(problem: RegressionProblem, max_size: int,
         Subsets kept per size by training RSS; the best of them on the validation half is the
         size's winner (with all subsets kept this is the exhaustive answer).
     rule, tolerance : str, (float, float)
-        How the model is chosen from the best-per-size curve (:func:`nlrdm.search.choose_size`).
+        How the model is chosen from the best-per-size curve
+        (:func:`~nlrdm.nonlinear.selection.rules.choose_size`).
     pivot_tol : float
         Relative pivot below which a subset is collinear and not entered.
 
@@ -201,11 +203,10 @@ def branch_and_bound_search(problem: RegressionProblem, max_size: int,
     per_size = tuple(min((k for k in kept if k.size == s), key=lambda k: k.nmse)
                      for s in range(max_size + 1) if any(k.size == s for k in kept))
     chosen = choose_model(per_size, rule, tolerance)
-    rule_text = rule if rule == "minimum" else f"tolerance(rel={tolerance[0]:g}, abs={tolerance[1]:g})"
+    rule_text = describe_rule(rule, tolerance)
     seconds = time.perf_counter() - start
     details = {"rule": rule_text, "subsets": int(scored), "keep_per_size": keep_per_size,
-               "best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
-                                 for b in per_size]}
+               "best_per_size": [b.to_dict() for b in per_size]}
     selection = Selection.refit(problem, "leaps", chosen.columns, seconds, details)
     return SearchResult(per_size, selection, int(scored), 0, seconds, rule_text, None,
                         tuple(sorted(kept, key=lambda k: (k.size, k.nmse))))

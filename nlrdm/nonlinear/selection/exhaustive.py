@@ -39,7 +39,7 @@ from numba import njit
 
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
-from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, RULES, SizeBest, choose_model
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, RULES, SizeBest, choose_model, describe_rule
 
 PIVOT_TOL = 1e-9
 """Relative pivot below which a subset counts as collinear (VIF > 1e9) and is skipped."""
@@ -90,9 +90,8 @@ class SearchResult:
     top: tuple[SizeBest, ...] = ()
 
     def summary(self) -> dict:
-        """The ``"search"`` object of ``nlrdm identify --json`` (issue 7): best per size, counts."""
-        return {"best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
-                                  for b in self.best_per_size],
+        """The ``"search"`` object of ``nlrdm identify --json`` (DESIGN.md): best per size, counts."""
+        return {"best_per_size": [b.to_dict() for b in self.best_per_size],
                 "subsets": self.subsets, "skipped": self.skipped, "seconds": self.seconds,
                 "rule": self.rule}
 
@@ -383,11 +382,10 @@ def exhaustive_search(problem: RegressionProblem, max_size: int | None = None,
     per_size = _best_per_size(problem, best_sse, best_mask, gram.sse_to_nmse, max_size)
     top = _top(problem, top_sse.ravel(), top_mask.ravel(), gram.sse_to_nmse, top_k or 0)
     chosen = choose_model(per_size, rule, tolerance)
-    rule_text = rule if rule == "minimum" else f"tolerance(rel={tolerance[0]:g}, abs={tolerance[1]:g})"
+    rule_text = describe_rule(rule, tolerance)
     seconds = time.perf_counter() - start
     details = {"rule": rule_text, "subsets": int(scored), "skipped": int(skipped),
-               "best_per_size": [{"size": b.size, "terms": list(b.terms), "nmse": b.nmse}
-                                 for b in per_size]}
+               "best_per_size": [b.to_dict() for b in per_size]}
     selection = Selection.refit(problem, "exhaustive", chosen.columns, seconds, details)
     return SearchResult(per_size, selection, int(scored), int(skipped), seconds, rule_text,
                         np.maximum(scores * gram.sse_to_nmse, 0.0) if keep_scores else None,

@@ -42,6 +42,10 @@ class SizeBest:
     columns: tuple[int, ...]
     nmse: float
 
+    def to_dict(self) -> dict:
+        """JSON form, one row of ``best_per_size``: ``size``, ``terms``, ``nmse``."""
+        return {"size": self.size, "terms": list(self.terms), "nmse": self.nmse}
+
 def choose_size(nmse_per_size: np.ndarray, rule: str = "tolerance",
                 tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> int:
     """Pick the model size from the best validation NMSE of each size.
@@ -76,3 +80,6 @@ def choose_model(best_per_size: tuple[SizeBest, ...], rule: str = "tolerance",
     return next(best for best in best_per_size if best.size == size)
 
 
+def describe_rule(rule: str, tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> str:
+    """The rule as the JSON records it: ``"minimum"`` or ``"tolerance(rel=0.05, abs=0.0001)"``."""
+    return rule if rule == "minimum" else f"tolerance(rel={tolerance[0]:g}, abs={tolerance[1]:g})"
