@@ -1,0 +1,97 @@
+"""Tests of nlrdm.simulation.shooting: windows, noise-free truth ~ 0, against solve_ivp per window."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from nlrdm.errors import OptionError
+from nlrdm.model.terms import encode, parse_term
+from nlrdm.simulation.rk4 import simulate_equation
+from nlrdm.simulation.shooting import shooting_windows, window_length, windowed_errors
+
+FS = 512.0
+DT = 1.0 / FS
+M, C, K, A3 = 1.5, 1.2, 1.2e4, 3e8
+NAMES = ["p1^3", "p1*p2^2"]
+
+
+def duffing_case(n: int = 4096, seed: int = 0):
+    """A Duffing mode 1 driven by a random force, mode 2 a prescribed sine (input only)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * DT
+    force = np.convolve(rng.standard_normal(n), np.ones(8) / 8, mode="same") * 20.0
+    p = np.zeros((n, 2))
+    v = np.zeros((n, 2))
+    p[:, 1] = 1e-3 * np.sin(2 * np.pi * 25.0 * t)
+    v[:, 1] = 1e-3 * 2 * np.pi * 25.0 * np.cos(2 * np.pi * 25.0 * t)
+    code = encode([parse_term(name) for name in NAMES])
+    truth = np.array([A3, 5e8])
+    # the "measurement": a much finer step than the windows use
+    response = simulate_equation(M, C, K, code, truth, 1, force, p, v, DT, substeps=32)
+    p[:, 0], v[:, 0] = response.p, response.v
+    return force, p, v, code, truth
+
+
+def test_windows_tile_the_fitted_rows_and_keep_those_with_validation_samples():
+    rows = np.arange(100, 1000)
+    valid = np.arange(100, 400)
+    windows = shooting_windows(2000, rows, valid, 50)
+    assert windows.start[0] == 100
+    assert np.all(np.diff(windows.start) == 50)
+    assert windows.start[-1] < 400  # windows without a validation sample are skipped
+    assert windows.stop == 1000
+    with pytest.raises(OptionError, match="at least 2"):
+        shooting_windows(2000, rows, valid, 1)
+
+
+def test_window_length_counts_cycles():
+    assert window_length(10.0, 0.001, cycles=3.0) == 300
+
+
+def test_noise_free_truth_scores_zero_and_a_wrong_stiffness_does_not():
+    force, p, v, code, truth = duffing_case()
+    rows = np.arange(200, 4000)
+    windows = shooting_windows(p.shape[0], rows, rows[::2], window_length(14.0, DT))
+    error = windowed_errors(M, [C, C], [K, 1.01 * K], code, np.vstack([truth, truth]), 1, force,
+                            p, v, p[:, 0], windows, DT)
+    assert error.nmse[0] < 1e-8
+    assert 1e-3 < error.nmse[1] < 50.0
+    assert not error.diverged.any()
+
+
+def test_windowed_error_matches_solve_ivp_started_from_each_measured_state():
+    force, p, v, code, truth = duffing_case(n=2048)
+    rows = np.arange(100, 2000)
+    valid = rows[1::2]
+    windows = shooting_windows(p.shape[0], rows, valid, 120)
+    wrong = truth * np.array([1.3, 0.0])
+    error = windowed_errors(M, 1.1 * C, K, code, wrong, 1, force, p, v, p[:, 0], windows, DT)
+    t = np.arange(p.shape[0]) * DT
+
+    def rhs(time, y):
+        f = np.interp(time, t, force)
+        p2 = np.interp(time, t, p[:, 1])
+        return [y[1], (f - 1.1 * C * y[1] - K * y[0] - wrong[0] * y[0] ** 3
+                       - wrong[1] * y[0] * p2**2) / M]
+
+    sse, scored = 0.0, []
+    for s0 in windows.start:
+        s1 = min(s0 + windows.length, windows.stop)
+        sol = solve_ivp(rhs, (t[s0], t[s1 - 1]), [p[s0, 0], v[s0, 0]], t_eval=t[s0:s1],
+                        rtol=1e-10, atol=1e-14, max_step=DT)
+        mask = windows.scored[s0:s1]
+        sse += np.sum((p[s0:s1, 0][mask] - sol.y[0][mask]) ** 2)
+        scored.append(np.arange(s0, s1)[mask])
+    y = p[np.concatenate(scored), 0]
+    reference = 100 * sse / (y.size * np.var(y))
+    assert error.nmse[0] == pytest.approx(reference, rel=1e-3)
+
+
+def test_a_diverging_model_scores_inf_and_is_flagged():
+    force, p, v, code, truth = duffing_case(n=1024)
+    windows = shooting_windows(p.shape[0], np.arange(1024), np.arange(1024), 200)
+    unstable = np.array([-1e14, 0.0])
+    error = windowed_errors(M, C, K, code, np.vstack([truth, unstable]), 1, force, p, v, p[:, 0],
+                            windows, DT)
+    assert error.diverged.tolist() == [False, True]
+    assert np.isinf(error.nmse[1]) and np.isfinite(error.nmse[0])
