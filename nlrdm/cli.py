@@ -18,6 +18,8 @@ from nlrdm.io.read import read_record
 from nlrdm.io.write import guard_output, json_text, write_json
 from nlrdm.model.settings import DEFAULT_SEED
 from nlrdm.nonlinear.library import EFFECTS, LIBRARIES
+from nlrdm.nonlinear.regression import SPLITS
+from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS
 from nlrdm.records import ModalRecord, check_band, check_decayed, check_modes
 
 if TYPE_CHECKING:  # the command line imports the heavy modules only when a command needs them
@@ -59,6 +61,11 @@ def _parser() -> argparse.ArgumentParser:
     identify.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                           help="integration band (Hz)")
     identify.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help="seed of the random half split")
+    identify.add_argument("--split", default="random", choices=SPLITS,
+                          help="validation samples: random half (the paper's) or contiguous blocks")
+    identify.add_argument("--select", default=DEFAULT_SELECT, choices=SELECTS,
+                          help="score the model size is chosen by: equation error or windowed "
+                               "simulation error (default: %(default)s)")
     identify.add_argument("--out", help="save the identified equation (JSON) here")
     identify.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -164,7 +171,8 @@ def _identify(args: argparse.Namespace) -> int:
         guard_output(args.out, inputs)
     record = _modal_record(args.record, args.modal, args.mode)
     result = identify(record, library=args.library, add=args.add, modes=args.modes,
-                      seed=args.seed, band_hz=tuple(args.band) if args.band else None)
+                      seed=args.seed, band_hz=tuple(args.band) if args.band else None,
+                      split=args.split, select=args.select)
     _warn_if_ringing(args.record, record)  # after the checks, so that a refusal stays one line
     payload = _identification_payload(result)
     if args.out:

@@ -1,6 +1,8 @@
 """Every score of nlrdm in one place (DESIGN.md, Scores).
 
 * :func:`nmse`: normalised mean square error in percent, what models are ranked by;
+  :func:`nmse_from_sse` the same from summed squared errors (the windowed simulation error of
+  :mod:`nlrdm.simulation.shooting`, many models at once);
 * :func:`mse_paper`: the paper's MSE as written, ``mean(((p - p~) / p)^2)``, offered, never used
   to rank (it divides by ``p``, undefined at zero crossings);
 * :func:`e_rms`: the benchmark figure of merit on a held-out record, absolute and relative.
@@ -27,6 +29,24 @@ def nmse(y: np.ndarray, y_hat: np.ndarray) -> float:
     if variance == 0.0:
         raise IdentificationError("NMSE is undefined: the measured signal is constant")
     return float(100.0 * np.mean((y - y_hat) ** 2) / variance)
+
+
+def nmse_from_sse(sse: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """NMSE (%) of models whose squared errors over the samples ``y`` sum to ``sse``.
+
+    ``100 * sse / (N * var(y))``; an infinite ``sse`` (a diverged model) stays infinite.
+
+    Parameters
+    ----------
+    sse : ndarray, shape (n_models,)
+        Sum over the N samples of each model's squared error.
+    y : ndarray, shape (N,)
+        The measured values scored.
+    """
+    variance = float(np.var(y)) if y.size else 0.0
+    if variance == 0.0:
+        raise IdentificationError("NMSE is undefined: the scored measurement is constant or empty")
+    return 100.0 * np.asarray(sse, dtype=float) / (y.size * variance)
 
 
 def mse_paper(p: np.ndarray, p_model: np.ndarray) -> float:

@@ -7,7 +7,7 @@ Eq. 10 on a random half split → exhaustive structure search → modal equation
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,13 +18,16 @@ from nlrdm.model.settings import DEFAULT_SEED, Settings
 from nlrdm.model.terms import Term, evaluate
 from nlrdm.nonlinear.library import build_library, effect, effect_of, library_effects
 from nlrdm.nonlinear.parameters import estimate_parameter
-from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_half
+from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_samples
 from nlrdm.nonlinear.selection.branch_and_bound import branch_and_bound_search
 from nlrdm.nonlinear.selection.exhaustive import SearchResult, exhaustive_search
-from nlrdm.nonlinear.states import ModalStates, modal_states, responding_modes
+from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS, describe_rule
+from nlrdm.nonlinear.states import ModalStates, dominant_frequency, modal_states, responding_modes
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.records import ModalRecord, check_modes
+from nlrdm.simulation.front import SIMULATION_TOLERANCE, ShootingData, choose_by_simulation
 from nlrdm.simulation.models import simulate_mode
+from nlrdm.simulation.shooting import DEFAULT_CYCLES, shooting_windows, window_length
 
 #: Above this many candidates the exact search switches from enumeration to branch and bound.
 MAX_EXHAUSTIVE = 20
@@ -57,8 +60,8 @@ class Identification:
     simulated: np.ndarray | None
 
 def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence[Term],
-                       seed: int) -> RegressionProblem:
-    """Eq. 10 as a regression on the window's samples, split at random in halves.
+                       seed: int, split: str = "random") -> RegressionProblem:
+    """Eq. 10 as a regression on the window's samples, split in random halves or blocks.
 
     Target ``f_r - m_r a_r`` and candidate columns are band-limited with the integration's band,
     so that both sides of the equation lost the same content.
@@ -69,7 +72,7 @@ def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence
     target = band_limit(record.force[:, r] - record.mass[r] * record.accel[:, r], dt, states.band_hz)
     theta = band_limit(evaluate(terms, states.p, states.v), dt, states.band_hz) if terms else \
         np.zeros((len(target), 0))
-    train, valid = split_half(len(rows), seed)
+    train, valid = split_samples(len(rows), seed, split)
     return RegressionProblem(
         theta=theta[rows], y=target[rows],
         forced=np.column_stack([states.v_band[rows, r], states.p_band[rows, r]]),
@@ -109,17 +112,54 @@ def _best_parameter(record: ModalRecord, states: ModalStates, effects: Sequence[
     return estimate_parameter(name, states, record.mode, score)[0]
 
 
-def search_structure(problem: RegressionProblem) -> SearchResult:
-    """The exact structure search: enumeration, or branch and bound for large libraries."""
+def search_structure(problem: RegressionProblem, data: ShootingData | None = None,
+           select: str = "equation") -> SearchResult:
+    """The exact structure search (enumeration, or branch and bound for large libraries).
+
+    With ``data``, every best-per-size model is also scored by its windowed simulation NMSE, and
+    ``select="simulation"`` chooses by that score instead of the equation error.
+    """
+    if select not in SELECTS:
+        raise OptionError(f"unknown select {select!r}; known: {', '.join(SELECTS)}")
     if problem.n_candidates <= MAX_EXHAUSTIVE:
-        return exhaustive_search(problem)
-    return branch_and_bound_search(problem, max_size=MAX_TERMS_LARGE)
+        result = exhaustive_search(problem)
+    else:
+        result = branch_and_bound_search(problem, max_size=MAX_TERMS_LARGE)
+    if data is None:
+        return result
+    chosen, errors = choose_by_simulation(problem, result.best_per_size, data)
+    front = tuple(None if d else float(e) for e, d in zip(errors.nmse, errors.diverged))
+    if select == "equation":
+        return replace(result, front_simulation=front)
+    rule = describe_rule("tolerance", SIMULATION_TOLERANCE)
+    details = {**result.selection.details, "rule": rule, "select": select}
+    selection = Selection.refit(problem, result.selection.method, chosen.columns,
+                                result.selection.seconds, details)
+    return replace(result, selection=selection, rule=rule, select=select, front_simulation=front)
+
+
+def shooting_data(record: ModalRecord, states: ModalStates, problem: RegressionProblem,
+                  cycles: float = DEFAULT_CYCLES) -> ShootingData:
+    """Validation windows of ``cycles`` periods of the mode over the fitted samples.
+
+    The period is that of the largest spectral peak of the mode's displacement in the window;
+    the windows start from the measured state and are scored on the validation samples.
+    """
+    r = record.mode - 1
+    rows = np.flatnonzero(states.window)
+    freq = dominant_frequency(states.p_band[rows, r], record.dt)
+    windows = shooting_windows(record.t.size, rows, rows[problem.valid],
+                               window_length(freq, record.dt, cycles))
+    return ShootingData(mass=float(record.mass[r]), mode=record.mode, force=record.force[:, r],
+                        p_inputs=states.p, v_inputs=states.v, measured=states.p_band[:, r],
+                        windows=windows, dt=record.dt)
 
 
 def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (),
              modes: Sequence[int] | None = None, seed: int = DEFAULT_SEED,
              band_hz: tuple[float, float] | None = None, start: float | None = None,
-             params: Mapping[str, float] | None = None) -> Identification:
+             params: Mapping[str, float] | None = None, split: str = "random",
+             select: str = DEFAULT_SELECT) -> Identification:
     """Identify the nonlinear modal equation of the appropriated mode of a record.
 
     Parameters
@@ -139,16 +179,23 @@ def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (
         Integration band (Hz) and first fitted time (s); see :func:`modal_states`.
     params : mapping, optional
         Free parameters of effects, fixed instead of estimated.
+    split : {"random", "blocks"}
+        Random half split (the paper's) or contiguous validation blocks.
+    select : {"equation", "simulation"}
+        The score the tolerance rule chooses the model size by: the equation error, or the
+        windowed simulation error of each size's best model (:data:`DEFAULT_SELECT`).
     """
     for name in add:
         effect(name)
     states = modal_states(record, band_hz, start)
     modes = _retained(modes, states, record)
     terms = candidate_terms(record, states, library, add, modes, seed, params)
-    problem = regression_problem(record, states, terms, seed)
+    problem = regression_problem(record, states, terms, seed, split)
     check_library(problem)
-    result = search_structure(problem)
+    data = shooting_data(record, states, problem)
+    result = search_structure(problem, data, select)
     simulated, validation = simulation_scores(record, states, problem, result.selection)
+    validation["simulation_windows"] = result.front_simulation[_chosen_index(result)]
     equation = ModalEquation(
         mode=record.mode, mass=float(record.mass[record.mode - 1]),
         c=result.selection.forced["c"], k=result.selection.forced["k"],
@@ -160,6 +207,12 @@ def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (
         validity=validity_range(states, terms, modes),
         settings=Settings(band_hz=states.band_hz, seed=seed, modes=modes, start=start))
     return Identification(equation, problem, result, states, simulated)
+
+
+def _chosen_index(result: SearchResult) -> int:
+    """Position of the chosen model in the best-per-size front."""
+    size = len(result.selection.terms)
+    return next(i for i, b in enumerate(result.best_per_size) if b.size == size)
 
 
 def _retained(modes: Sequence[int] | None, states: ModalStates, record: ModalRecord) -> tuple[int, ...]:

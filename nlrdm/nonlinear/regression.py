@@ -38,11 +38,59 @@ def split_half(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """
     if n_samples < 4:
         raise IdentificationError(f"too few samples to split in halves: {n_samples}")
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise OptionError(f"the split seed must be a non-negative integer, got {seed!r}")
+    _check_seed(seed)
     order = np.random.default_rng(seed).permutation(n_samples)
     half = n_samples // 2
     return np.sort(order[:half]), np.sort(order[half:])
+
+
+SPLITS = ("random", "blocks")
+"""How the samples are split: random half (the paper's), or contiguous blocks (DESIGN.md)."""
+
+N_BLOCKS = 10
+"""Contiguous blocks of :func:`split_blocks`; every other one is validation."""
+
+
+def split_blocks(n_samples: int, seed: int, n_blocks: int = N_BLOCKS) -> tuple[np.ndarray, np.ndarray]:
+    """Contiguous block split: ``n_blocks`` equal blocks, every other one held out.
+
+    Neighbouring samples of a time series are correlated, so a random half split hands the fit
+    a neighbour of almost every validation sample and barely penalises extra terms; a held-out
+    block has no such neighbour inside it. Alternating blocks keep both halves spread over the
+    whole record (the chirp's sweep and the free decay are in both).
+
+    Parameters
+    ----------
+    n_samples : int
+        Number of time instants N.
+    seed : int
+        Non-negative; its parity chooses whether the even or the odd blocks are validation.
+    n_blocks : int
+        Number of blocks, at least 2.
+
+    Returns
+    -------
+    train, valid : ndarray of int
+        Sorted sample indices of the identification and validation blocks.
+    """
+    _check_seed(seed)
+    if n_blocks < 2 or n_samples < 2 * n_blocks:
+        raise IdentificationError(f"cannot cut {n_samples} samples into {n_blocks} blocks")
+    block = np.arange(n_samples) * n_blocks // n_samples
+    held_out = block % 2 == seed % 2
+    return np.flatnonzero(~held_out), np.flatnonzero(held_out)
+
+
+def split_samples(n_samples: int, seed: int, split: str = "random") -> tuple[np.ndarray, np.ndarray]:
+    """The ``split`` (:data:`SPLITS`) of ``n_samples``: :func:`split_half` or :func:`split_blocks`."""
+    if split not in SPLITS:
+        raise OptionError(f"unknown split {split!r}; known: {', '.join(SPLITS)}")
+    return split_half(n_samples, seed) if split == "random" else split_blocks(n_samples, seed)
+
+
+def _check_seed(seed: int) -> None:
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise OptionError(f"the split seed must be a non-negative integer, got {seed!r}")
 
 
 @dataclass(frozen=True)

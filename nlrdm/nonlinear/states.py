@@ -50,12 +50,13 @@ def integration_band(record: ModalRecord) -> tuple[float, float]:
     the upper edge keeps the third harmonic that cubic terms create.
     """
     r = record.mode - 1
-    freq = _dominant_frequency(record.accel[:, r], record.t[1] - record.t[0])
+    freq = dominant_frequency(record.accel[:, r], record.t[1] - record.t[0])
     nyquist = 0.5 / (record.t[1] - record.t[0])
     return (0.4 * freq, min(4.5 * freq, 0.8 * nyquist))
 
 
-def _dominant_frequency(a: np.ndarray, dt: float) -> float:
+def dominant_frequency(a: np.ndarray, dt: float) -> float:
+    """Frequency (Hz) of the largest peak of the spectrum of ``a`` (N,), sampled every ``dt`` s."""
     spectrum = np.abs(np.fft.rfft(a))
     spectrum[0] = 0.0
     return float(np.fft.rfftfreq(len(a), dt)[np.argmax(spectrum)])

@@ -70,6 +70,21 @@ def _active_code(code: TermCode, keep: np.ndarray) -> tuple[np.ndarray, ...]:
     return (code.kind[rows], code.state[rows], code.power[rows], code.param[rows], start)
 
 
+def flat_codes(code: TermCode, coeffs: np.ndarray) -> tuple[list[np.ndarray], np.ndarray,
+                                                            np.ndarray]:
+    """Each model's active terms (nonzero coefficients), concatenated, for the batch kernels.
+
+    Model m's factors are ``[factor_offset[m], factor_offset[m + 1])`` of the flat arrays and its
+    terms ``[term_offset[m], term_offset[m + 1])``; its ``start`` array is
+    ``start[term_offset[m] + m : term_offset[m + 1] + m + 1]``.
+    """
+    codes = [_active_code(code, row != 0.0) for row in coeffs]
+    factor_offset = np.concatenate([[0], np.cumsum([len(cd[0]) for cd in codes])])
+    term_offset = np.concatenate([[0], np.cumsum([len(cd[4]) - 1 for cd in codes])])
+    flat = [np.concatenate([cd[i] for cd in codes]) for i in range(5)]
+    return flat, factor_offset.astype(np.int64), term_offset.astype(np.int64)
+
+
 @njit(cache=True)
 def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, substeps, p0,
                v0, bound, p_out, v_out, a_out):  # pragma: no cover - compiled
@@ -338,16 +353,12 @@ def simulate_equations_batch(mass: float, c: ArrayLike, k: ArrayLike, code: Term
     coeffs = _coefficients(coeffs, code, (max(coeffs.shape[0], 1), code.n_terms), p_in.shape[1])
     n_models = coeffs.shape[0]
     c, k = (np.broadcast_to(np.asarray(x, dtype=float), (n_models,)).copy() for x in (c, k))
-    codes = [_active_code(code, row != 0.0) for row in coeffs]
-    factor_offset = np.concatenate([[0], np.cumsum([len(cd[0]) for cd in codes])])
-    term_offset = np.concatenate([[0], np.cumsum([len(cd[4]) - 1 for cd in codes])])
-    flat = [np.concatenate([cd[i] for cd in codes]) for i in range(5)]
+    flat, factor_offset, term_offset = flat_codes(code, coeffs)
     p_out = np.empty((n_models, force.size))
     diverged = np.zeros(n_models, dtype=bool)
     diverged_time = np.full(n_models, np.inf)
-    _equation_batch(mass, c, k, *flat, factor_offset.astype(np.int64),
-                    term_offset.astype(np.int64), coeffs[coeffs != 0.0], r, force, p_in, v_in,
-                    dt, substeps, bound, p_out, diverged, diverged_time)
+    _equation_batch(mass, c, k, *flat, factor_offset, term_offset, coeffs[coeffs != 0.0], r,
+                    force, p_in, v_in, dt, substeps, bound, p_out, diverged, diverged_time)
     return BatchResponse(p_out, diverged, diverged_time)
 
 

@@ -23,8 +23,9 @@ from numba import njit, prange
 from numpy.typing import ArrayLike
 
 from nlrdm.errors import OptionError
+from nlrdm.metrics import nmse_from_sse
 from nlrdm.model.terms import TermCode
-from nlrdm.simulation.rk4 import _active_code, _equation_inputs, _equation_rk4, _positive
+from nlrdm.simulation.rk4 import _equation_inputs, _equation_rk4, _positive, flat_codes
 from nlrdm.simulation.stepping import OK
 
 DEFAULT_CYCLES = 3.0
@@ -140,16 +141,6 @@ def _windows_sse(mass, c, k, kind, state, power, param, start, factor_offset, te
         sse[m, w] = total
 
 
-def _flat_codes(code: TermCode, coeffs: np.ndarray) -> tuple[list[np.ndarray], np.ndarray,
-                                                             np.ndarray]:
-    """Each model's active terms, concatenated, with the offsets of each model's slice."""
-    codes = [_active_code(code, row != 0.0) for row in coeffs]
-    factor_offset = np.concatenate([[0], np.cumsum([len(cd[0]) for cd in codes])])
-    term_offset = np.concatenate([[0], np.cumsum([len(cd[4]) - 1 for cd in codes])])
-    flat = [np.concatenate([cd[i] for cd in codes]) for i in range(5)]
-    return flat, factor_offset.astype(np.int64), term_offset.astype(np.int64)
-
-
 def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coeffs: ArrayLike,
                     mode: int, force: ArrayLike, p_inputs: ArrayLike, v_inputs: ArrayLike,
                     measured: ArrayLike, windows: ShootingWindows, dt: float,
@@ -198,22 +189,18 @@ def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coe
         raise OptionError(f"measured and the windows must have {force.size} samples")
     n_models = coeffs.shape[0]
     c, k = (np.broadcast_to(np.asarray(x, dtype=float), (n_models,)).copy() for x in (c, k))
-    flat, factor_offset, term_offset = _flat_codes(code, coeffs)
+    flat, factor_offset, term_offset = flat_codes(code, coeffs)
     sse = np.zeros((n_models, windows.n_windows))
     _windows_sse(mass, c, k, *flat, factor_offset, term_offset, coeffs[coeffs != 0.0], r, force,
                  p_in, v_in, measured, windows.scored, dt, substeps, bound, windows.start,
                  windows.length, windows.stop, sse)
-    return WindowedError(nmse=_nmse_from_sse(sse.sum(axis=1), measured, windows),
+    return WindowedError(nmse=nmse_from_sse(sse.sum(axis=1), _scored_measurement(measured, windows)),
                          diverged=~np.isfinite(sse).all(axis=1), n_windows=windows.n_windows)
 
 
-def _nmse_from_sse(sse: np.ndarray, measured: np.ndarray, windows: ShootingWindows) -> np.ndarray:
-    """NMSE (%) from the summed squared error over the scored samples of the windows."""
+def _scored_measurement(measured: np.ndarray, windows: ShootingWindows) -> np.ndarray:
+    """The measured values that the windows score: validation samples inside a window."""
     covered = np.zeros_like(windows.scored)
     for s0 in windows.start:
         covered[s0:min(s0 + windows.length, windows.stop)] = True
-    y = measured[covered & windows.scored]
-    variance = float(np.var(y)) if y.size else 0.0
-    if variance == 0.0:
-        raise OptionError("the windows hold no scored samples with a varying response")
-    return 100.0 * sse / (y.size * variance)
+    return measured[covered & windows.scored]

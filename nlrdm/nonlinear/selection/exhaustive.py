@@ -78,6 +78,11 @@ class SearchResult:
         ``inf`` where a subset was skipped or is larger than ``max_size``.
     top : tuple of SizeBest
         The ``top_k`` best subsets over all sizes, best first (empty unless asked).
+    select : str
+        The score the rule was applied to: ``"equation"`` or ``"simulation"``.
+    front_simulation : tuple of float or None
+        Windowed simulation NMSE (%) of each ``best_per_size`` model, ``None`` where it
+        diverged; empty when the front was not simulated.
     """
 
     best_per_size: tuple[SizeBest, ...]
@@ -88,12 +93,21 @@ class SearchResult:
     rule: str
     scores: np.ndarray | None = None
     top: tuple[SizeBest, ...] = ()
+    select: str = "equation"
+    front_simulation: tuple[float | None, ...] = ()
 
     def summary(self) -> dict:
-        """The ``"search"`` object of ``nlrdm identify --json`` (DESIGN.md): best per size, counts."""
-        return {"best_per_size": [b.to_dict() for b in self.best_per_size],
-                "subsets": self.subsets, "skipped": self.skipped, "seconds": self.seconds,
-                "rule": self.rule}
+        """The ``"search"`` object of ``nlrdm identify --json`` (DESIGN.md): best per size, counts.
+
+        ``select`` names the score the rule was applied to (``"equation"`` or ``"simulation"``);
+        each best-per-size row carries its windowed simulation NMSE (``None`` if it diverged)
+        when the front was simulated.
+        """
+        front = [b.to_dict() for b in self.best_per_size]
+        for row, error in zip(front, self.front_simulation):
+            row["nmse_simulation_windows"] = error
+        return {"best_per_size": front, "subsets": self.subsets, "skipped": self.skipped,
+                "seconds": self.seconds, "rule": self.rule, "select": self.select}
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,14 @@ import numpy as np
 RULES = ("tolerance", "minimum")
 """Rules that choose one model from the best-per-size curve (see :func:`choose_size`)."""
 
+SELECTS = ("equation", "simulation")
+"""Scores a rule can be applied to: the equation error of each size's best model, or its windowed
+simulation error (:mod:`nlrdm.simulation.front`)."""
+
+DEFAULT_SELECT = "simulation"
+"""The score ``nlrdm identify`` chooses by unless told (``--select``); the recovery experiment
+behind the choice is described at :data:`nlrdm.simulation.front.SIMULATION_TOLERANCE`."""
+
 DEFAULT_TOLERANCE = (0.05, 1e-4)
 """Default (relative, absolute in NMSE %) tolerance of the ``"tolerance"`` rule.
 
