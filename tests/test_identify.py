@@ -105,3 +105,14 @@ def test_a_bad_split_seed_is_an_option_error(seed):
 
     with pytest.raises(OptionError, match="seed"):
         split_half(100, seed)
+
+
+def test_selection_by_windowed_simulation_and_block_split_keep_the_true_terms():
+    """The simulation rule on the noise-free record returns the true support; JSON names the rule."""
+    result = identify(_record(), modes=(1, 2), select="simulation", split="blocks")
+    assert set(result.equation.terms) == {"p1^3", "p1^2*p2"}
+    assert result.search.summary()["select"] == "simulation"
+    assert result.equation.validation["simulation_windows"] < 1e-4
+    assert all(e is not None for e in result.search.front_simulation)
+    with pytest.raises(OptionError, match="unknown select"):
+        identify(_record(), modes=(1, 2), select="energy")

@@ -19,7 +19,7 @@ from nlrdm.nonlinear.regression import RegressionProblem
 from nlrdm.nonlinear.selection.rules import SizeBest, choose_model
 from nlrdm.simulation.shooting import ShootingWindows, WindowedError, windowed_errors
 
-SIMULATION_TOLERANCE = (0.05, 0.0)
+SIMULATION_TOLERANCE = (0.05, 1e-4)
 """Default (relative, absolute NMSE %) tolerance of the simulation rule.
 
 Chosen by the known-sparse recovery experiment ``python -m study calibrate --rules``

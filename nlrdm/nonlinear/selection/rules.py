@@ -13,9 +13,14 @@ SELECTS = ("equation", "simulation")
 """Scores a rule can be applied to: the equation error of each size's best model, or its windowed
 simulation error (:mod:`nlrdm.simulation.front`)."""
 
-DEFAULT_SELECT = "simulation"
-"""The score ``nlrdm identify`` chooses by unless told (``--select``); the recovery experiment
-behind the choice is described at :data:`nlrdm.simulation.front.SIMULATION_TOLERANCE`."""
+DEFAULT_SELECT = "equation"
+"""The score ``nlrdm identify`` chooses by unless told (``--select``).
+
+Still the equation error: the windowed simulation error is measured against the band-limited
+displacement, which has lost the static offset that even terms (``p^2``, quadratic stiffness)
+produce, so a model holding the true quadratic term can simulate worse in the windows than one
+without it (a hidden quadratic stiffness: 0.176 % against 0.033 %).
+"""
 
 DEFAULT_TOLERANCE = (0.05, 1e-4)
 """Default (relative, absolute in NMSE %) tolerance of the ``"tolerance"`` rule.
