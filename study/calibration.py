@@ -26,9 +26,9 @@ from nlrdm.errors import IntegrationError, NlrdmError
 from nlrdm.metrics import nmse, nmse_from_sse
 from nlrdm.model.equation import ModalEquation
 from nlrdm.nonlinear.identify import shooting_data
+from nlrdm.nonlinear.selection.by_simulation import ShootingData, models_errors
 from nlrdm.nonlinear.states import modal_states
 from nlrdm.nonlinear.transform import band_limit
-from nlrdm.simulation.front import ShootingData, models_errors
 from nlrdm.simulation.models import simulate_mode
 from study.harness import NONLINEAR_MODES, RIGS, DatasetSpec, Prepared, make_dataset, prepare
 

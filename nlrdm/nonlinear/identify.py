@@ -20,12 +20,12 @@ from nlrdm.nonlinear.library import build_library, effect, effect_of, library_ef
 from nlrdm.nonlinear.parameters import estimate_parameter
 from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_samples
 from nlrdm.nonlinear.selection.branch_and_bound import branch_and_bound_search
+from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE, ShootingData, choose_by_simulation
 from nlrdm.nonlinear.selection.exhaustive import SearchResult, exhaustive_search
 from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS, describe_rule
 from nlrdm.nonlinear.states import ModalStates, dominant_frequency, modal_states, responding_modes
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.records import ModalRecord, check_modes
-from nlrdm.simulation.front import SIMULATION_TOLERANCE, ShootingData, choose_by_simulation
 from nlrdm.simulation.models import simulate_mode
 from nlrdm.simulation.shooting import DEFAULT_CYCLES, shooting_windows, window_length
 

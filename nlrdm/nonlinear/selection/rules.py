@@ -11,7 +11,7 @@ RULES = ("tolerance", "minimum")
 
 SELECTS = ("equation", "simulation")
 """Scores a rule can be applied to: the equation error of each size's best model, or its windowed
-simulation error (:mod:`nlrdm.simulation.front`)."""
+simulation error (:mod:`nlrdm.nonlinear.selection.by_simulation`)."""
 
 DEFAULT_SELECT = "equation"
 """The score ``nlrdm identify`` chooses by unless told (``--select``).

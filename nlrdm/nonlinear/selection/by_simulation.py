@@ -20,10 +20,11 @@ from nlrdm.nonlinear.selection.rules import SizeBest, choose_model
 from nlrdm.simulation.shooting import ShootingWindows, WindowedError, windowed_errors
 
 SIMULATION_TOLERANCE = (0.05, 1e-4)
-"""Default (relative, absolute NMSE %) tolerance of the simulation rule.
+"""Default (relative, absolute NMSE %) tolerance of the simulation rule: the equation rule's.
 
-Chosen by the known-sparse recovery experiment ``python -m study calibrate --rules``
-(see the report's selection-rule section).
+The absolute part keeps noise-free data, where every model of the true support or larger
+simulates at round-off (~1e-7 %), from choosing among round-off differences. Not yet checked by
+the known-sparse recovery experiment (which has no time series to integrate).
 """
 
 
