@@ -69,10 +69,7 @@ def noise_only(prepared: Prepared, data: ShootingData) -> float:
 
 
 def _scored_rows(data: ShootingData) -> np.ndarray:
-    covered = np.zeros_like(data.windows.scored)
-    for s0 in data.windows.start:
-        covered[s0:min(s0 + data.windows.length, data.windows.stop)] = True
-    return np.flatnonzero(covered & data.windows.scored)
+    return np.flatnonzero(data.windows.covered() & data.windows.scored)
 
 
 def truth_whole(prepared: Prepared) -> float | None:

@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 from nlrdm.errors import OptionError
 from nlrdm.model.terms import encode, parse_term
 from nlrdm.simulation.rk4 import simulate_equation
-from nlrdm.simulation.shooting import shooting_windows, window_length, windowed_errors
+from nlrdm.simulation.shooting import ShootingWindows, shooting_windows, window_length, windowed_errors
 
 FS = 512.0
 DT = 1.0 / FS
@@ -32,6 +32,16 @@ def duffing_case(n: int = 4096, seed: int = 0):
     return force, p, v, code, truth
 
 
+def test_windows_of_records_end_to_end_never_cross_a_record_boundary():
+    first = shooting_windows(300, np.arange(20, 300), np.arange(20, 300), 70)
+    second = shooting_windows(200, np.arange(0, 200), np.arange(0, 200, 2), 70)
+    joined = ShootingWindows.joined([first, second])
+    assert joined.scored.size == 500
+    assert joined.end[first.n_windows - 1] == 300     # the last window of the first record is cut
+    assert np.array_equal(joined.start[first.n_windows:], second.start + 300)
+    assert np.array_equal(joined.covered()[300:], second.covered())
+
+
 def test_windows_tile_the_fitted_rows_and_keep_those_with_validation_samples():
     rows = np.arange(100, 1000)
     valid = np.arange(100, 400)
@@ -39,7 +49,7 @@ def test_windows_tile_the_fitted_rows_and_keep_those_with_validation_samples():
     assert windows.start[0] == 100
     assert np.all(np.diff(windows.start) == 50)
     assert windows.start[-1] < 400  # windows without a validation sample are skipped
-    assert windows.stop == 1000
+    assert np.all(windows.end - windows.start == 50) and windows.end.max() <= 1000
     with pytest.raises(OptionError, match="at least 2"):
         shooting_windows(2000, rows, valid, 1)
 
@@ -75,8 +85,7 @@ def test_windowed_error_matches_solve_ivp_started_from_each_measured_state():
                        - wrong[1] * y[0] * p2**2) / M]
 
     sse, scored = 0.0, []
-    for s0 in windows.start:
-        s1 = min(s0 + windows.length, windows.stop)
+    for s0, s1 in zip(windows.start, windows.end):
         sol = solve_ivp(rhs, (t[s0], t[s1 - 1]), [p[s0, 0], v[s0, 0]], t_eval=t[s0:s1],
                         rtol=1e-10, atol=1e-14, max_step=DT)
         mask = windows.scored[s0:s1]

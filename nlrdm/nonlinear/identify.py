@@ -20,10 +20,21 @@ from nlrdm.nonlinear.library import build_library, effect, effect_of, library_ef
 from nlrdm.nonlinear.parameters import estimate_parameter
 from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_samples
 from nlrdm.nonlinear.selection.branch_and_bound import branch_and_bound_search
-from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE, ShootingData, choose_by_simulation
+from nlrdm.nonlinear.selection.by_simulation import (
+    SIMULATION_TOLERANCE,
+    ShootingData,
+    choose_by_simulation,
+    joined_data,
+)
 from nlrdm.nonlinear.selection.exhaustive import SearchResult, exhaustive_search
 from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS, describe_rule
-from nlrdm.nonlinear.states import ModalStates, dominant_frequency, modal_states, responding_modes
+from nlrdm.nonlinear.states import (
+    ModalStates,
+    dominant_frequency,
+    integration_band,
+    modal_states,
+    responding_modes,
+)
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.records import ModalRecord, check_modes
 from nlrdm.simulation.models import simulate_mode
@@ -36,28 +47,66 @@ MAX_TERMS_LARGE = 8
 
 
 @dataclass(frozen=True)
+class RecordFit:
+    """One record's part in an identification.
+
+    Parameters
+    ----------
+    record : ModalRecord
+    states : ModalStates
+        Its modal responses and fitted window.
+    problem : RegressionProblem
+        Its rows of Eq. 10, with its own split.
+    simulated : ndarray, shape (N,) or None
+        Simulated modal displacement of the mode (band-limited), None if the model diverged.
+    validation : dict
+        Its scores on its held-out rows: ``nmse_equation``, ``nmse_simulation`` and
+        ``mse_paper`` (or ``unstable``).
+    """
+
+    record: ModalRecord
+    states: ModalStates
+    problem: RegressionProblem
+    simulated: np.ndarray | None
+    validation: dict
+
+    def to_dict(self) -> dict:
+        """JSON row of ``records``: the file, its fitted samples and its scores."""
+        return {"source": self.record.source, "samples": int(self.problem.y.size), **self.validation}
+
+
+@dataclass(frozen=True)
 class Identification:
-    """Everything the nonlinear stage produced for one mode.
+    """Everything the nonlinear stage produced for one mode, from one record or several.
 
     Parameters
     ----------
     equation : ModalEquation
         The identified equation, with its validation scores and validity range.
     problem : RegressionProblem
-        The regression that every structure-selection method can be run on.
+        The regression that every structure-selection method can be run on (the records' rows
+        stacked, each with its own split).
     search : SearchResult
         Best model per number of terms and the chosen one.
-    states : ModalStates
-        The modal responses the regression was built from.
-    simulated : ndarray, shape (N,) or None
-        Simulated modal displacement of the mode (band-limited), None if the model diverged.
+    fits : tuple of RecordFit
+        Each record's states, rows, simulation and scores, in the order given.
     """
 
     equation: ModalEquation
     problem: RegressionProblem
     search: SearchResult
-    states: ModalStates
-    simulated: np.ndarray | None
+    fits: tuple[RecordFit, ...]
+
+    @property
+    def states(self) -> ModalStates:
+        """The modal responses of the first (or only) record."""
+        return self.fits[0].states
+
+    @property
+    def simulated(self) -> np.ndarray | None:
+        """The simulated displacement of the first (or only) record; None if it diverged."""
+        return self.fits[0].simulated
+
 
 def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence[Term],
                        seed: int, split: str = "random") -> RegressionProblem:
@@ -79,37 +128,53 @@ def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence
         names=tuple(t.name for t in terms), forced_names=("c", "k"), train=train, valid=valid)
 
 
-def candidate_terms(record: ModalRecord, states: ModalStates, library: str, add: Sequence[str],
-                    modes: Sequence[int], seed: int,
-                    params: Mapping[str, float] | None = None) -> list[Term]:
+def candidate_terms(record: ModalRecord | Sequence[ModalRecord],
+                    states: ModalStates | Sequence[ModalStates], library: str, add: Sequence[str],
+                    modes: Sequence[int], seed: int, params: Mapping[str, float] | None = None,
+                    split: str = "random") -> list[Term]:
     """The library's terms plus the added effects', free parameters estimated on the data.
 
     A free parameter (friction smoothing, freeplay gap) is chosen among
-    :func:`~nlrdm.nonlinear.library.candidate_parameters` by the validation NMSE of the full library.
+    :func:`~nlrdm.nonlinear.library.candidate_parameters` by the validation NMSE of the full
+    library, on every record given (their rows stacked, each with its own split).
     """
+    records, states = _as_tuple(record), _as_tuple(states)
     effects = list(library_effects(library)) + [e for e in add if e not in library_effects(library)]
     chosen = dict(params or {})
     for name in effects:
         if effect(name).parameter and name not in chosen:
-            chosen[name] = _best_parameter(record, states, effects, modes, name, chosen, seed)
-    return build_library(effects, modes, record.mode, chosen)
+            chosen[name] = _best_parameter(records, states, effects, modes, name, chosen, seed, split)
+    return build_library(effects, modes, records[0].mode, chosen)
 
 
-def _best_parameter(record: ModalRecord, states: ModalStates, effects: Sequence[str],
-                    modes: Sequence[int], name: str, known: Mapping[str, float], seed: int) -> float:
+def _best_parameter(records: tuple[ModalRecord, ...], states: tuple[ModalStates, ...],
+                    effects: Sequence[str], modes: Sequence[int], name: str,
+                    known: Mapping[str, float], seed: int, split: str) -> float:
     """The parameter of ``name`` that fits best with the whole library in the model."""
     others = [e for e in effects if not effect(e).parameter or e in known]
+    mode = records[0].mode
 
     def score(value: float) -> float:
-        terms = build_library(others + [name], modes, record.mode, {**known, name: value})
-        problem = regression_problem(record, states, terms, seed)
+        terms = build_library(others + [name], modes, mode, {**known, name: value})
+        problem = joint_problem(records, states, terms, seed, split)
         columns = list(range(problem.n_candidates))
         try:
             return problem.score(columns, problem.fit(columns))
         except IdentificationError:
             return float("inf")
 
-    return estimate_parameter(name, states, record.mode, score)[0]
+    return estimate_parameter(name, states[0], mode, score)[0]
+
+
+def joint_problem(records: Sequence[ModalRecord], states: Sequence[ModalStates],
+                  terms: Sequence[Term], seed: int, split: str = "random") -> RegressionProblem:
+    """Eq. 10 on every record, rows stacked, each record split on its own."""
+    problems = [regression_problem(r, s, terms, seed, split) for r, s in zip(records, states)]
+    return problems[0] if len(problems) == 1 else RegressionProblem.stacked(problems)
+
+
+def _as_tuple(item: object) -> tuple:
+    return tuple(item) if isinstance(item, (list, tuple)) else (item,)
 
 
 def search_structure(problem: RegressionProblem, data: ShootingData | None = None,
@@ -155,28 +220,35 @@ def shooting_data(record: ModalRecord, states: ModalStates, problem: RegressionP
                         windows=windows, dt=record.dt)
 
 
-def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (),
-             modes: Sequence[int] | None = None, seed: int = DEFAULT_SEED,
+def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic",
+             add: Sequence[str] = (), modes: Sequence[int] | None = None, seed: int = DEFAULT_SEED,
              band_hz: tuple[float, float] | None = None, start: float | None = None,
              params: Mapping[str, float] | None = None, split: str = "random",
              select: str = DEFAULT_SELECT) -> Identification:
-    """Identify the nonlinear modal equation of the appropriated mode of a record.
+    """Identify the nonlinear modal equation of the appropriated mode of one or several records.
+
+    Several records (e.g. the same mode at several levels) are fitted jointly: one equation, the
+    rows of Eq. 10 of every record stacked, each record split on its own, and the validity range
+    spanning them all. One level alone cannot tell an amplitude-dependent effect from a linear
+    fit tuned to that level.
 
     Parameters
     ----------
-    record : ModalRecord
-        Modal forces and accelerations of an appropriated burst test; ``record.mode`` is the
-        appropriated mode.
+    records : ModalRecord or sequence of ModalRecord
+        Modal forces and accelerations of appropriated tests of one mode (``record.mode``), with
+        the same modal model (modes and masses).
     library : str
         Named candidate library (``"cubic"``: Eq. 14, or ``"quadratic+cubic"``).
     add : sequence of str
         Effects added to the library (``--add EFFECT``).
     modes : sequence of int, optional
-        Retained nonlinear modes; by default those responding (:func:`responding_modes`).
+        Retained nonlinear modes; by default those responding (:func:`responding_modes`) in any
+        record.
     seed : int
         Seed of the random half split.
     band_hz, start : optional
-        Integration band (Hz) and first fitted time (s); see :func:`modal_states`.
+        Integration band (Hz; default from the first record) and first fitted time (s); see
+        :func:`modal_states`.
     params : mapping, optional
         Free parameters of effects, fixed instead of estimated.
     split : {"random", "blocks"}
@@ -185,28 +257,73 @@ def identify(record: ModalRecord, library: str = "cubic", add: Sequence[str] = (
         The score the tolerance rule chooses the model size by: the equation error, or the
         windowed simulation error of each size's best model (:data:`DEFAULT_SELECT`).
     """
+    records = _consistent(_as_tuple(records))
     for name in add:
         effect(name)
-    states = modal_states(record, band_hz, start)
-    modes = _retained(modes, states, record)
-    terms = candidate_terms(record, states, library, add, modes, seed, params)
-    problem = regression_problem(record, states, terms, seed, split)
+    band = band_hz or integration_band(records[0])
+    states = tuple(modal_states(r, band, start) for r in records)
+    modes = _retained(modes, states, records[0])
+    terms = candidate_terms(records, states, library, add, modes, seed, params, split)
+    problems = [regression_problem(r, s, terms, seed, split) for r, s in zip(records, states)]
+    problem = problems[0] if len(problems) == 1 else RegressionProblem.stacked(problems)
     check_library(problem)
-    data = shooting_data(record, states, problem)
+    data = joined_data([shooting_data(r, s, p) for r, s, p in zip(records, states, problems)])
     result = search_structure(problem, data, select)
-    simulated, validation = simulation_scores(record, states, problem, result.selection)
-    validation["simulation_windows"] = result.front_simulation[_chosen_index(result)]
+    fits = tuple(_record_fit(r, s, p, result.selection) for r, s, p in zip(records, states, problems))
+    mode = records[0].mode
     equation = ModalEquation(
-        mode=record.mode, mass=float(record.mass[record.mode - 1]),
+        mode=mode, mass=float(records[0].mass[mode - 1]),
         c=result.selection.forced["c"], k=result.selection.forced["k"],
         terms=dict(result.selection.coefficients),
-        effects=tuple(dict.fromkeys(effect_of(t, record.mode) for t in terms
+        effects=tuple(dict.fromkeys(effect_of(t, mode) for t in terms
                                     if t.name in result.selection.coefficients)),
         library=problem.names,
-        validation={"nmse_equation": result.selection.nmse_valid, **validation},
+        validation={"nmse_equation": result.selection.nmse_valid, **pooled_simulation(fits),
+                    "simulation_windows": result.front_simulation[_chosen_index(result)]},
         validity=validity_range(states, terms, modes),
-        settings=Settings(band_hz=states.band_hz, seed=seed, modes=modes, start=start))
-    return Identification(equation, problem, result, states, simulated)
+        settings=Settings(band_hz=band, seed=seed, modes=modes, start=start))
+    return Identification(equation, problem, result, fits)
+
+
+def _consistent(records: tuple[ModalRecord, ...]) -> tuple[ModalRecord, ...]:
+    """Records fitted together must be of one mode and one modal model."""
+    first = records[0]
+    for record in records[1:]:
+        if record.mode != first.mode:
+            raise OptionError(f"{record.source}: appropriates mode {record.mode}, "
+                              f"{first.source} mode {first.mode}: one mode per identification")
+        if record.mass.shape != first.mass.shape or not np.allclose(record.mass, first.mass):
+            raise OptionError(f"{record.source}: its modal masses differ from {first.source}'s: "
+                              "records fitted together need one modal model")
+    return records
+
+
+def _record_fit(record: ModalRecord, states: ModalStates, problem: RegressionProblem,
+                selection: Selection) -> RecordFit:
+    """One record's scores under the jointly fitted model."""
+    columns = [problem.names.index(name) for name in selection.terms]
+    coefficients = np.array([*(selection.forced[n] for n in problem.forced_names),
+                             *(selection.coefficients[n] for n in selection.terms)])
+    simulated, scores = simulation_scores(record, states, problem, selection)
+    return RecordFit(record, states, problem, simulated,
+                     {"nmse_equation": problem.score(columns, coefficients), **scores})
+
+
+def pooled_simulation(fits: Sequence[RecordFit]) -> dict:
+    """Simulation scores over every record's held-out rows together (one record: its own).
+
+    A divergence on any record makes the model unstable: the first one is reported.
+    """
+    if len(fits) == 1:
+        return {key: value for key, value in fits[0].validation.items() if key != "nmse_equation"}
+    unstable = next((f.validation["unstable"] for f in fits if "unstable" in f.validation), None)
+    if unstable is not None:
+        return {"nmse_simulation": None, "mse_paper": None, "unstable": unstable}
+    rows = [np.flatnonzero(f.states.window)[f.problem.valid] for f in fits]
+    r = fits[0].record.mode - 1
+    measured = np.concatenate([f.states.p_band[i, r] for f, i in zip(fits, rows)])
+    simulated = np.concatenate([f.simulated[i] for f, i in zip(fits, rows)])
+    return {"nmse_simulation": nmse(measured, simulated), "mse_paper": mse_paper(measured, simulated)}
 
 
 def _chosen_index(result: SearchResult) -> int:
@@ -215,10 +332,11 @@ def _chosen_index(result: SearchResult) -> int:
     return next(i for i, b in enumerate(result.best_per_size) if b.size == size)
 
 
-def _retained(modes: Sequence[int] | None, states: ModalStates, record: ModalRecord) -> tuple[int, ...]:
-    """The retained nonlinear modes: checked if given, else the responding ones."""
+def _retained(modes: Sequence[int] | None, states: Sequence[ModalStates],
+              record: ModalRecord) -> tuple[int, ...]:
+    """The retained nonlinear modes: checked if given, else those responding in any record."""
     if not modes:
-        return responding_modes(states, record.mode)
+        return tuple(sorted(set().union(*(responding_modes(s, record.mode) for s in states))))
     modes = tuple(sorted(set(modes)))
     check_modes(record, modes, "retained mode")
     if record.mode not in modes:
@@ -266,14 +384,18 @@ def simulation_scores(record: ModalRecord, states: ModalStates, problem: Regress
                        "mse_paper": mse_paper(measured, simulated[rows])}
 
 
-def validity_range(states: ModalStates, terms: Sequence[Term], modes: Sequence[int]) -> dict:
-    """Amplitude range of each modal state in the fitted window (the model's validity range)."""
+def validity_range(states: ModalStates | Sequence[ModalStates], terms: Sequence[Term],
+                   modes: Sequence[int]) -> dict:
+    """Amplitude range of each modal state in the fitted windows (the model's validity range)."""
+    states = _as_tuple(states)
     velocity = any(f.kind not in ("p", "absp", "gap") for t in terms for f in t.factors)
     ranges = {}
     for m in modes:
-        p = states.p_band[states.window, m - 1]
-        ranges[f"p{m}"] = [float(p.min()), float(p.max())]
+        ranges[f"p{m}"] = _span([s.p_band[s.window, m - 1] for s in states])
         if velocity:
-            v = states.v_band[states.window, m - 1]
-            ranges[f"v{m}"] = [float(v.min()), float(v.max())]
+            ranges[f"v{m}"] = _span([s.v_band[s.window, m - 1] for s in states])
     return ranges
+
+
+def _span(parts: Sequence[np.ndarray]) -> list[float]:
+    return [float(min(x.min() for x in parts)), float(max(x.max() for x in parts))]

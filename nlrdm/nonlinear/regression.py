@@ -138,6 +138,23 @@ class RegressionProblem:
         """Number of candidate columns."""
         return len(self.names)
 
+    @classmethod
+    def stacked(cls, problems: Sequence[RegressionProblem]) -> RegressionProblem:
+        """Several records' problems of one equation as one: rows record after record.
+
+        Each record keeps its own split (its train and valid rows, offset), so a joint fit over
+        levels is validated on every level.
+        """
+        first = problems[0]
+        if any((p.names, p.forced_names) != (first.names, first.forced_names) for p in problems):
+            raise OptionError("stacked problems must have the same candidate and forced columns")
+        offsets = np.cumsum([0] + [p.y.size for p in problems[:-1]])
+        return cls(theta=np.vstack([p.theta for p in problems]), y=np.concatenate([p.y for p in problems]),
+                   forced=np.vstack([p.forced for p in problems]), names=first.names,
+                   forced_names=first.forced_names,
+                   train=np.concatenate([p.train + o for p, o in zip(problems, offsets)]),
+                   valid=np.concatenate([p.valid + o for p, o in zip(problems, offsets)]))
+
     def design(self, columns: tuple[int, ...] | list[int], rows: np.ndarray) -> np.ndarray:
         """Forced columns followed by the chosen candidate columns, on the given rows."""
         return np.hstack([self.forced[rows], self.theta[np.ix_(rows, list(columns))]])

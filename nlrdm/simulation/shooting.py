@@ -16,6 +16,7 @@ A model that leaves ``bound`` in any window is flagged and scores ``inf`` (never
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,29 +35,41 @@ DEFAULT_CYCLES = 3.0
 
 @dataclass(frozen=True)
 class ShootingWindows:
-    """Contiguous simulation windows over the samples of a record.
+    """Contiguous simulation windows over the samples of a record (or of records end to end).
 
     Parameters
     ----------
     start : ndarray of int, shape (n_windows,)
         Index of each window's first sample (where it takes the measured state).
-    length : int
-        Samples per window (the last window may be shorter: it ends at ``stop``).
-    stop : int
-        One past the last sample covered.
+    end : ndarray of int, shape (n_windows,)
+        One past each window's last sample; a window never crosses the end of its record.
     scored : ndarray of bool, shape (N,)
         Samples whose error counts (the validation samples inside the windows).
     """
 
     start: np.ndarray
-    length: int
-    stop: int
+    end: np.ndarray
     scored: np.ndarray
 
     @property
     def n_windows(self) -> int:
         """Number of windows."""
         return int(self.start.size)
+
+    def covered(self) -> np.ndarray:
+        """Samples inside a window, shape (N,) of bool."""
+        inside = np.zeros_like(self.scored)
+        for s0, s1 in zip(self.start, self.end):
+            inside[s0:s1] = True
+        return inside
+
+    @classmethod
+    def joined(cls, parts: Sequence[ShootingWindows]) -> ShootingWindows:
+        """The windows of several records laid end to end, in the order given."""
+        offsets = np.cumsum([0] + [w.scored.size for w in parts[:-1]])
+        return cls(start=np.concatenate([w.start + o for w, o in zip(parts, offsets)]),
+                   end=np.concatenate([w.end + o for w, o in zip(parts, offsets)]),
+                   scored=np.concatenate([w.scored for w in parts]))
 
 
 @dataclass(frozen=True)
@@ -102,8 +115,8 @@ def shooting_windows(n_samples: int, rows: np.ndarray, scored_rows: np.ndarray,
     stop = int(rows[-1]) + 1
     starts = np.arange(int(rows[0]), stop - 1, length)
     counts = np.add.reduceat(scored[:stop].astype(np.int64), starts) if starts.size else starts
-    return ShootingWindows(start=starts[counts > 0].astype(np.int64), length=int(length),
-                           stop=stop, scored=scored)
+    kept = starts[counts > 0].astype(np.int64)
+    return ShootingWindows(start=kept, end=np.minimum(kept + length, stop), scored=scored)
 
 
 def window_length(freq_hz: float, dt: float, cycles: float = DEFAULT_CYCLES) -> int:
@@ -116,13 +129,13 @@ def window_length(freq_hz: float, dt: float, cycles: float = DEFAULT_CYCLES) -> 
 @njit(cache=True, parallel=True)
 def _windows_sse(mass, c, k, kind, state, power, param, start, factor_offset, term_offset,
                  coeffs, r, force, p_in, v_in, measured, weight, dt, substeps, bound, w_start,
-                 length, stop, sse):  # pragma: no cover - compiled
+                 w_end, sse):  # pragma: no cover - compiled
     """Squared error of model m in window w into ``sse[m, w]`` (``inf`` if it diverged)."""
     n_windows = w_start.size
     for job in prange(c.size * n_windows):
         m, w = job // n_windows, job % n_windows
         s0 = w_start[w]
-        s1 = min(s0 + length, stop)
+        s1 = w_end[w]
         f0, f1 = factor_offset[m], factor_offset[m + 1]
         t0, t1 = term_offset[m], term_offset[m + 1]
         n = s1 - s0
@@ -193,14 +206,11 @@ def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coe
     sse = np.zeros((n_models, windows.n_windows))
     _windows_sse(mass, c, k, *flat, factor_offset, term_offset, coeffs[coeffs != 0.0], r, force,
                  p_in, v_in, measured, windows.scored, dt, substeps, bound, windows.start,
-                 windows.length, windows.stop, sse)
+                 windows.end, sse)
     return WindowedError(nmse=nmse_from_sse(sse.sum(axis=1), _scored_measurement(measured, windows)),
                          diverged=~np.isfinite(sse).all(axis=1), n_windows=windows.n_windows)
 
 
 def _scored_measurement(measured: np.ndarray, windows: ShootingWindows) -> np.ndarray:
     """The measured values that the windows score: validation samples inside a window."""
-    covered = np.zeros_like(windows.scored)
-    for s0 in windows.start:
-        covered[s0:min(s0 + windows.length, windows.stop)] = True
-    return measured[covered & windows.scored]
+    return measured[windows.covered() & windows.scored]

@@ -60,6 +60,17 @@ class ShootingData:
     dt: float
 
 
+def joined_data(parts: Sequence[ShootingData]) -> ShootingData:
+    """Several records' shooting data laid end to end (windows never cross a record's end)."""
+    first = parts[0]
+    return ShootingData(mass=first.mass, mode=first.mode,
+                        force=np.concatenate([d.force for d in parts]),
+                        p_inputs=np.vstack([d.p_inputs for d in parts]),
+                        v_inputs=np.vstack([d.v_inputs for d in parts]),
+                        measured=np.concatenate([d.measured for d in parts]),
+                        windows=ShootingWindows.joined([d.windows for d in parts]), dt=first.dt)
+
+
 def models_errors(data: ShootingData, names: Sequence[str], c: np.ndarray, k: np.ndarray,
                   coeffs: np.ndarray) -> WindowedError:
     """Windowed simulation NMSE of models given by ``c``, ``k`` (n_models,) and term coefficients.
