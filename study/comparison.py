@@ -21,8 +21,15 @@ import numpy as np  # noqa: E402
 from scipy.stats import rankdata  # noqa: E402
 
 from nlrdm.io.write import write_json
-from study.harness import METHOD_NAMES, NONLINEAR_MODES, RIGS, DatasetSpec, comparison_specs  # noqa: E402
-from study.sweep import SWEEPS, evaluate_specs, plot_sweep, run_sweeps  # noqa: E402
+from study.harness import (  # noqa: E402
+    METHOD_NAMES,
+    NONLINEAR_MODES,
+    RIGS,
+    DatasetSpec,
+    Score,
+    comparison_specs,
+)
+from study.sweep import SWEEPS, SweepRow, evaluate_specs, plot_sweep, run_sweeps  # noqa: E402
 
 SWEEP_METHODS = tuple(m for m in METHOD_NAMES if m != "pysindy_model")
 NOISE = 0.01
@@ -70,19 +77,27 @@ def sweep_label(name: str, rig: str, mode: int) -> str:
     return f"{name}@{rig}/mode{mode}"
 
 
-def run(plan: Plan, jobs: int = -1, progress: bool = False) -> tuple[list[dict], list[dict]]:
-    """Rows of the comparison datasets and of the sweeps (each dataset evaluated once)."""
+def run(plan: Plan, jobs: int = -1, progress: bool = False
+        ) -> tuple[list[Score], dict[str, list[SweepRow]]]:
+    """Scores of the comparison datasets, and the rows of each sweep by its :func:`sweep_label`
+    (each dataset evaluated once)."""
     specs = comparison_specs(plan.seeds, noise=NOISE)
     done = evaluate_specs(specs, METHOD_NAMES, jobs=jobs, progress=progress)
     rows = [row for spec in specs for row in done[spec]]
-    sweep_rows = []
+    sweep_rows = {}
     for name, rig, mode in plan.sweeps:
         base = DatasetSpec(rig=rig, mode=mode, noise=NOISE)
-        sweep_rows += [{**row, "sweep_label": sweep_label(name, rig, mode)}
-                       for row in run_sweeps(base, (name,), plan.sweep_seeds, SWEEP_METHODS,
-                                             quick=plan.quick, jobs=jobs, progress=progress,
-                                             known=done)]
+        sweep_rows[sweep_label(name, rig, mode)] = run_sweeps(
+            base, (name,), plan.sweep_seeds, SWEEP_METHODS, quick=plan.quick, jobs=jobs,
+            progress=progress, known=done)
     return rows, sweep_rows
+
+
+def points_json(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]]) -> dict:
+    """``comparison_points.json``: every comparison row, and every sweep row with its label."""
+    return {"comparison": [row.to_dict() for row in rows],
+            "sweeps": [{**row.to_dict(), "sweep_label": label}
+                       for label, sub in sweep_rows.items() for row in sub]}
 
 
 def section(out_dir: Path, quick: bool) -> tuple[str, dict]:
@@ -96,7 +111,7 @@ def section(out_dir: Path, quick: bool) -> tuple[str, dict]:
     out_dir.mkdir(parents=True, exist_ok=True)
     plan = Plan.make(quick)
     rows, sweep_rows = run(plan, progress=not quick)
-    write_json(out_dir / "comparison_points.json", {"comparison": rows, "sweeps": sweep_rows})
+    write_json(out_dir / "comparison_points.json", points_json(rows, sweep_rows))
     results = summarize(rows, sweep_rows, plan)
     figures = write_figures(rows, sweep_rows, plan, out_dir)
     return markdown(results, figures, plan), results
@@ -105,34 +120,34 @@ def section(out_dir: Path, quick: bool) -> tuple[str, dict]:
 # --- numbers ----------------------------------------------------------------------------------
 
 
-def aggregate(rows: Sequence[dict]) -> dict:
+def aggregate(rows: Sequence[Score]) -> dict:
     """Scores of one method over datasets: medians, means, shares (JSON-ready, no NaN or inf).
 
     The median simulation NMSE counts an unstable or failed model as infinitely bad; it is
     ``None`` when that median is infinite.
     """
-    ok = [r for r in rows if r["error"] is None]
-    simulation = [r["nmse_simulation"] if r["stable"] else np.inf for r in ok]
+    ok = [r for r in rows if r.error is None]
+    simulation = [r.nmse_simulation if r.stable else np.inf for r in ok]
     simulation += [np.inf] * (len(rows) - len(ok))
     return {
         "datasets": len(rows),
         "failed": len(rows) - len(ok),
-        "nmse_equation_median": _median([r["nmse_equation"] for r in ok]),
+        "nmse_equation_median": _median([r.nmse_equation for r in ok]),
         "nmse_simulation_median": _median(simulation),
-        "stable_share": _mean([float(r["stable"]) for r in rows]),
-        "precision_mean": _mean([r["precision"] for r in ok]),
-        "recall_mean": _mean([r["recall"] for r in ok]),
-        "exact_recovery_share": _mean([float(r["precision"] == 1.0 and r["recall"] == 1.0)
+        "stable_share": _mean([float(r.stable) for r in rows]),
+        "precision_mean": _mean([r.precision for r in ok]),
+        "recall_mean": _mean([r.recall for r in ok]),
+        "exact_recovery_share": _mean([float(r.precision == 1.0 and r.recall == 1.0)
                                        for r in ok]),
-        "coef_error_direct_median": _median([r["coef_error_direct"] for r in ok
-                                             if r["coef_error_direct"] is not None]),
-        "coef_error_linear_median": _median([r["coef_error_linear"] for r in ok]),
-        "terms_median": _median([len(r["terms"]) for r in ok]),
-        "terms_mean": _mean([float(len(r["terms"])) for r in ok]),
-        "relevant_terms_mean": _mean([float(len(r["relevant"])) for r in rows]),
-        "damping_dropped_share": _mean([float(r["forced"].get("c", 1.0) == 0.0) for r in ok]),
-        "seconds_median": _median([r["seconds"] for r in rows]),
-        "seconds_total": float(sum(r["seconds"] for r in rows)),
+        "coef_error_direct_median": _median([r.coef_error_direct for r in ok
+                                             if r.coef_error_direct is not None]),
+        "coef_error_linear_median": _median([r.coef_error_linear for r in ok]),
+        "terms_median": _median([len(r.terms) for r in ok]),
+        "terms_mean": _mean([float(len(r.terms)) for r in ok]),
+        "relevant_terms_mean": _mean([float(len(r.relevant)) for r in rows]),
+        "damping_dropped_share": _mean([float(r.forced.get("c", 1.0) == 0.0) for r in ok]),
+        "seconds_median": _median([r.seconds for r in rows]),
+        "seconds_total": float(sum(r.seconds for r in rows)),
     }
 
 
@@ -147,25 +162,25 @@ def _mean(values: Sequence[float]) -> float | None:
     return float(np.mean(values)) if values else None
 
 
-def _by(rows: Sequence[dict], method: str) -> list[dict]:
-    return [r for r in rows if r["method"] == method]
+def _by(rows: Sequence[Score], method: str) -> list[Score]:
+    return [r for r in rows if r.method == method]
 
 
-def _simulation_key(row: dict) -> float:
-    return row["nmse_simulation"] if row["stable"] and row["error"] is None else np.inf
+def _simulation_key(row: Score) -> float:
+    return row.nmse_simulation if row.stable and row.error is None else np.inf
 
 
-def _equation_key(row: dict) -> float:
-    return row["nmse_equation"] if row["error"] is None else np.inf
+def _equation_key(row: Score) -> float:
+    return row.nmse_equation if row.error is None else np.inf
 
 
-def ranking(rows: Sequence[dict], methods: Sequence[str], key=_simulation_key) -> list[dict]:
+def ranking(rows: Sequence[Score], methods: Sequence[str], key=_simulation_key) -> list[dict]:
     """Methods by mean rank over datasets of ``key`` (simulation NMSE, unstable last; ties
     averaged)."""
-    datasets = list(dict.fromkeys(r["dataset"] for r in rows))
+    datasets = list(dict.fromkeys(r.dataset for r in rows))
     ranks = {m: [] for m in methods}
     for name in datasets:
-        scores = {r["method"]: key(r) for r in rows if r["dataset"] == name}
+        scores = {r.method: key(r) for r in rows if r.dataset == name}
         values = rankdata([scores[m] for m in methods])
         for m, value in zip(methods, values):
             ranks[m].append(float(value))
@@ -173,63 +188,63 @@ def ranking(rows: Sequence[dict], methods: Sequence[str], key=_simulation_key) -
     return [{"method": m, "mean_rank": float(np.mean(ranks[m]))} for m in order]
 
 
-def agreement(rows: Sequence[dict], method: str, reference: str = "exhaustive") -> float:
+def agreement(rows: Sequence[Score], method: str, reference: str = "exhaustive") -> float:
     """Share of datasets where ``method`` selected exactly the terms ``reference`` selected."""
-    chosen = {r["dataset"]: set(r["terms"]) for r in _by(rows, reference)}
+    chosen = {r.dataset: set(r.terms) for r in _by(rows, reference)}
     mine = _by(rows, method)
-    return float(np.mean([set(r["terms"]) == chosen[r["dataset"]] for r in mine]))
+    return float(np.mean([set(r.terms) == chosen[r.dataset] for r in mine]))
 
 
-def disagreements(rows: Sequence[dict], method: str, reference: str = "exhaustive") -> dict:
+def disagreements(rows: Sequence[Score], method: str, reference: str = "exhaustive") -> dict:
     """Where ``method`` chose other terms than ``reference``: how often larger, better, stable.
 
     Returns counts over those datasets: ``datasets``, ``more_terms``, ``lower_equation_nmse``,
     ``lower_simulation_nmse`` (unstable counts as worse than anything).
     """
-    chosen = {r["dataset"]: r for r in _by(rows, reference)}
-    differ = [(r, chosen[r["dataset"]]) for r in _by(rows, method)
-              if set(r["terms"]) != set(chosen[r["dataset"]]["terms"])]
+    chosen = {r.dataset: r for r in _by(rows, reference)}
+    differ = [(r, chosen[r.dataset]) for r in _by(rows, method)
+              if set(r.terms) != set(chosen[r.dataset].terms)]
     return {"datasets": len(differ),
-            "more_terms": sum(len(r["terms"]) > len(e["terms"]) for r, e in differ),
+            "more_terms": sum(len(r.terms) > len(e.terms) for r, e in differ),
             "lower_equation_nmse": sum(_equation_key(r) < _equation_key(e) for r, e in differ),
             "lower_simulation_nmse": sum(_simulation_key(r) < _simulation_key(e)
                                          for r, e in differ)}
 
 
-def summarize(rows: Sequence[dict], sweep_rows: Sequence[dict], plan: Plan) -> dict:
+def summarize(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]], plan: Plan) -> dict:
     """``results.json`` content of the comparison (methods and groups present in ``rows``)."""
     present = [m for m in METHOD_NAMES if _by(rows, m)]
     groups = {}
     for rig in RIGS:
         for mode in NONLINEAR_MODES:
-            sub = [r for r in rows if r["settings"]["rig"] == rig and r["settings"]["mode"] == mode]
+            sub = [r for r in rows if r.settings["rig"] == rig and r.settings["mode"] == mode]
             if not sub:
                 continue
             groups[f"{rig}/mode{mode}"] = {
                 "methods": {m: aggregate(_by(sub, m)) for m in present},
-                "max_correlation_median": _median([r["max_correlation"] for r in sub
-                                                   if r["max_correlation"] is not None]),
-                "relevant": sorted({t for r in sub for t in r["relevant"]}),
+                "max_correlation_median": _median([r.max_correlation for r in sub
+                                                   if r.max_correlation is not None]),
+                "relevant": sorted({t for r in sub for t in r.relevant}),
                 "relevant_outside_library": sorted({t for r in sub
-                                                    for t in r["relevant_outside_library"]}),
+                                                    for t in r.relevant_outside_library}),
             }
     sweeps = {}
     for name, rig, mode in plan.sweeps:
         label = sweep_label(name, rig, mode)
-        sub = [r for r in sweep_rows if r["sweep_label"] == label]
-        values = list(dict.fromkeys(r["value"] for r in sub))
+        sub = sweep_rows[label]
+        values = list(dict.fromkeys(r.value for r in sub))
         sweeps[label] = {"parameter": SWEEPS[name].key, "values": values,
-                        "points": {str(v): {m: aggregate([r for r in _by(sub, m)
-                                                          if r["value"] == v])
+                        "points": {str(v): {m: aggregate([r.score for r in sub
+                                                          if r.score.method == m and r.value == v])
                                             for m in present if m in SWEEP_METHODS}
                                    for v in values}}
     methods = {m: {**aggregate(_by(rows, m)),
                    "same_terms_as_exhaustive": agreement(rows, m),
                    "where_different": disagreements(rows, m)} for m in present}
     damping_split = {m: {"dropped": _median([_simulation_key(r) for r in _by(rows, m)
-                                             if r["error"] is None and r["forced"]["c"] == 0.0]),
+                                             if r.error is None and r.forced["c"] == 0.0]),
                          "kept": _median([_simulation_key(r) for r in _by(rows, m)
-                                          if r["error"] is None and r["forced"]["c"] != 0.0])}
+                                          if r.error is None and r.forced["c"] != 0.0])}
                      for m in present}
     return {"methods": methods, "ranking": ranking(rows, present),
             "ranking_equation": ranking(rows, present, _equation_key), "datasets": groups,
@@ -246,33 +261,32 @@ def summarize(rows: Sequence[dict], sweep_rows: Sequence[dict], plan: Plan) -> d
 # --- figures ----------------------------------------------------------------------------------
 
 
-def write_figures(rows: Sequence[dict], sweep_rows: Sequence[dict], plan: Plan,
+def write_figures(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]], plan: Plan,
                   out_dir: Path) -> list[tuple[str, str]]:
     """Overview and sweep figures; returns (file name, caption) pairs."""
     figures = [("comparison_overview.png", plot_overview(rows, out_dir / "comparison_overview.png"))]
     for name, rig, mode in plan.sweeps:
         label = sweep_label(name, rig, mode)
         path = out_dir / f"comparison_sweep_{name}_{rig}{mode}.png"
-        plot_sweep([r for r in sweep_rows if r["sweep_label"] == label], SWEEPS[name], path,
-                   SWEEP_METHODS)
+        plot_sweep(sweep_rows[label], SWEEPS[name], path, SWEEP_METHODS)
         figures.append((path.name, f"Sweep of the {SWEEPS[name].label} on the {rig}'s mode {mode}"
                                    f" ({len(plan.sweep_seeds)} seeds per point): median and "
                                    "interquartile band over seeds."))
     return figures
 
 
-def plot_overview(rows: Sequence[dict], path: Path) -> str:
+def plot_overview(rows: Sequence[Score], path: Path) -> str:
     """Simulation NMSE of every method on each rig and mode (one dot per seed, median bar)."""
     figure, axes = plt.subplots(len(RIGS), len(NONLINEAR_MODES), figsize=(14, 7.5),
                                 constrained_layout=True, sharey=True)
-    finite = [r["nmse_simulation"] for r in rows if _simulation_key(r) < np.inf]
+    finite = [r.nmse_simulation for r in rows if _simulation_key(r) < np.inf]
     top = 10.0 * max(finite) if finite else 1.0
     for i, rig in enumerate(RIGS):
         for j, mode in enumerate(NONLINEAR_MODES):
             ax = axes[i, j]
             for k, method in enumerate(METHOD_NAMES):
-                sub = [r for r in rows if r["method"] == method and r["settings"]["rig"] == rig
-                       and r["settings"]["mode"] == mode]
+                sub = [r for r in rows if r.method == method and r.settings["rig"] == rig
+                       and r.settings["mode"] == mode]
                 values = np.array([_simulation_key(r) for r in sub])
                 stable = np.isfinite(values)
                 ax.scatter(np.full(stable.sum(), k), np.maximum(values[stable], 1e-6), s=12,

@@ -446,8 +446,8 @@ def run_methods(prepared: Prepared, methods: Sequence[str] | None = None) -> lis
     return scores
 
 
-def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None) -> list[dict]:
-    """Dataset of ``spec`` -> every method's score as a dict (the unit of parallel work).
+def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None) -> list[Score]:
+    """Dataset of ``spec`` -> every method's score (the unit of parallel work).
 
     BLAS runs single-threaded: the parallelism is over datasets, and on a shared machine a
     multi-threaded BLAS under load is several times slower than one thread.
@@ -459,8 +459,8 @@ def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None) -> li
         try:
             prepared = prepare(make_dataset(spec))
         except NlrdmError as error:
-            return [failed_score(spec, method, "", 0.0, error).to_dict() for method in methods]
-        return [score.to_dict() for score in run_methods(prepared, methods)]
+            return [failed_score(spec, method, "", 0.0, error) for method in methods]
+        return run_methods(prepared, methods)
 
 
 def comparison_specs(seeds: Sequence[int], noise: float = 0.01,

@@ -37,6 +37,7 @@ from study.harness import (  # noqa: E402
     PATTERNS,
     RIGS,
     DatasetSpec,
+    Score,
     evaluate_spec,
     with_value,
 )
@@ -83,6 +84,33 @@ SWEEPS: dict[str, Sweep] = {s.name: s for s in (
           "free decay kept (time constants)", "linear"),
 )}
 
+@dataclass(frozen=True)
+class SweepRow:
+    """One method's score at one point (value, seed) of a sweep.
+
+    Parameters
+    ----------
+    score : Score
+        The method's score on the point's dataset.
+    sweep : str
+        Sweep name (key of :data:`SWEEPS`).
+    parameter : str
+        The :class:`DatasetSpec` field the sweep changes.
+    value
+        The field's value at this point.
+    """
+
+    score: Score
+    sweep: str
+    parameter: str
+    value: object
+
+    def to_dict(self) -> dict:
+        """Plain dict for JSON: the score's keys, then ``sweep``, ``parameter``, ``value``."""
+        return {**self.score.to_dict(), "sweep": self.sweep, "parameter": self.parameter,
+                "value": self.value}
+
+
 PANELS = (("nmse_equation", "equation NMSE (%)", True), ("nmse_simulation", "simulation NMSE (%)", True),
           ("recall", "recall", False), ("precision", "precision", False),
           ("coef_error_direct", "direct-term coefficient error", True),
@@ -122,7 +150,8 @@ def main(args: argparse.Namespace) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "sweep.json", {"base": asdict(base), "seeds": list(seeds),
-                                    "methods": list(methods), "points": rows})
+                                    "methods": list(methods),
+                                    "points": [row.to_dict() for row in rows]})
     for name in names:
         plot_sweep(rows, SWEEPS[name], out / f"sweep_{name}.png", methods)
     print(f"{len(rows)} rows, {len(names)} sweeps written to {out}")
@@ -145,7 +174,7 @@ def sweep_specs(base: DatasetSpec, names: Sequence[str], seeds: Iterable[int],
 def run_sweeps(base: DatasetSpec, names: Sequence[str], seeds: Iterable[int],
                methods: Sequence[str], quick: bool = False, jobs: int = -1,
                dask: str | None = None, progress: bool = True,
-               known: dict[DatasetSpec, list[dict]] | None = None) -> list[dict]:
+               known: dict[DatasetSpec, list[Score]] | None = None) -> list[SweepRow]:
     """Rows of every (sweep, value, seed, method), each dataset evaluated once.
 
     Parameters
@@ -162,7 +191,7 @@ def run_sweeps(base: DatasetSpec, names: Sequence[str], seeds: Iterable[int],
     jobs, dask, progress
         See :func:`evaluate_specs`.
     known : dict, optional
-        Rows already computed for some specs (reused, filtered to ``methods``).
+        Scores already computed for some specs (reused, filtered to ``methods``).
     """
     for name in names:
         if name not in SWEEPS:
@@ -173,14 +202,14 @@ def run_sweeps(base: DatasetSpec, names: Sequence[str], seeds: Iterable[int],
     known.update(evaluate_specs(todo, methods, jobs=jobs, dask=dask, progress=progress))
     rows = []
     for name, value, spec in points:
-        for row in known[spec]:
-            if row["method"] in methods:
-                rows.append({**row, "sweep": name, "parameter": SWEEPS[name].key, "value": value})
+        for score in known[spec]:
+            if score.method in methods:
+                rows.append(SweepRow(score, name, SWEEPS[name].key, value))
     return rows
 
 
 def evaluate_specs(specs: Sequence[DatasetSpec], methods: Sequence[str], jobs: int = -1,
-                   dask: str | None = None, progress: bool = True) -> dict[DatasetSpec, list[dict]]:
+                   dask: str | None = None, progress: bool = True) -> dict[DatasetSpec, list[Score]]:
     """Evaluate every spec with :func:`study.harness.evaluate_spec`, in parallel.
 
     Parameters
@@ -197,7 +226,7 @@ def evaluate_specs(specs: Sequence[DatasetSpec], methods: Sequence[str], jobs: i
     Returns
     -------
     dict
-        Spec -> its rows (one per method), whatever order the work finished in.
+        Spec -> its scores (one per method), whatever order the work finished in.
     """
     bar = tqdm(total=len(specs), file=sys.stderr, disable=not progress or not specs,
                desc="datasets", unit="dataset")
@@ -209,12 +238,12 @@ def evaluate_specs(specs: Sequence[DatasetSpec], methods: Sequence[str], jobs: i
     return results
 
 
-def _indexed(index: int, spec: DatasetSpec, methods: tuple[str, ...]) -> tuple[int, list[dict]]:
+def _indexed(index: int, spec: DatasetSpec, methods: tuple[str, ...]) -> tuple[int, list[Score]]:
     return index, evaluate_spec(spec, methods)
 
 
 def _completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...], jobs: int,
-               dask: str | None) -> Iterable[tuple[int, list[dict]]]:
+               dask: str | None) -> Iterable[tuple[int, list[Score]]]:
     if dask is not None:
         yield from _dask_completed(specs, methods, dask)
         return
@@ -227,7 +256,7 @@ def _completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...], jobs: int
 
 
 def _dask_completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...],
-                    address: str) -> Iterable[tuple[int, list[dict]]]:
+                    address: str) -> Iterable[tuple[int, list[Score]]]:
     from dask.distributed import Client, as_completed
 
     with Client(address) as client:
@@ -240,7 +269,7 @@ def _dask_completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...],
 # --- plots ------------------------------------------------------------------------------------
 
 
-def spread(rows: Sequence[dict], key: str, values: Sequence, method: str
+def spread(rows: Sequence[SweepRow], key: str, values: Sequence, method: str
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Median and interquartile range over seeds of a score at each parameter value.
 
@@ -249,8 +278,9 @@ def spread(rows: Sequence[dict], key: str, values: Sequence, method: str
     """
     median, low, high = (np.full(len(values), np.nan) for _ in range(3))
     for i, value in enumerate(values):
-        scores = [float(row[key]) for row in rows
-                  if row["method"] == method and row["value"] == value and row[key] is not None]
+        scores = [float(getattr(row.score, key)) for row in rows
+                  if row.score.method == method and row.value == value
+                  and getattr(row.score, key) is not None]
         if not scores:
             continue
         if key == "stable":
@@ -260,10 +290,10 @@ def spread(rows: Sequence[dict], key: str, values: Sequence, method: str
     return median, low, high
 
 
-def plot_sweep(rows: Sequence[dict], sweep: Sweep, path: Path, methods: Sequence[str]) -> None:
+def plot_sweep(rows: Sequence[SweepRow], sweep: Sweep, path: Path, methods: Sequence[str]) -> None:
     """Scores against the swept parameter: median over seeds and interquartile band per method."""
-    rows = [row for row in rows if row["sweep"] == sweep.name]
-    values = list(dict.fromkeys(row["value"] for row in rows))
+    rows = [row for row in rows if row.sweep == sweep.name]
+    values = list(dict.fromkeys(row.value for row in rows))
     if sweep.scale != "category":
         values = sorted(values)
     figure, axes = plt.subplots(2, 3, figsize=(13, 7.5), constrained_layout=True)
@@ -294,7 +324,7 @@ def plot_sweep(rows: Sequence[dict], sweep: Sweep, path: Path, methods: Sequence
     axes.flat[3].set_ylim(-0.05, 1.05)
     axes.flat[5].set_ylim(-0.05, 1.05)
     axes.flat[0].legend(fontsize=8)
-    n_seeds = len({row["settings"]["seed"] for row in rows})
+    n_seeds = len({row.score.settings["seed"] for row in rows})
     figure.suptitle(f"sweep '{sweep.name}': median over {n_seeds} seeds, band = interquartile range")
     figure.savefig(path, dpi=110)
     plt.close(figure)

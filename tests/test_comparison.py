@@ -7,18 +7,18 @@ import json
 import pytest
 
 from study import comparison
-from study.comparison import Plan, aggregate, agreement, markdown, ranking, summarize
-from study.harness import DatasetSpec
-from study.sweep import evaluate_specs, run_sweeps
+from study.comparison import Plan, aggregate, agreement, markdown, points_json, ranking, summarize
+from study.harness import DatasetSpec, Score
+from study.sweep import SweepRow, evaluate_specs, run_sweeps
 
 
 def _row(method, dataset, sim, stable=True, terms=("p1^3",), recall=1.0, seconds=0.1):
-    return {"method": method, "dataset": dataset, "nmse_simulation": sim if stable else None,
-            "stable": stable, "error": None, "nmse_equation": 0.1, "precision": 1.0,
-            "recall": recall, "coef_error_direct": 0.01, "coef_error_linear": 0.001,
-            "terms": terms, "seconds": seconds, "forced": {"c": 1.0, "k": 1.0},
-            "max_correlation": 0.9, "relevant": ["p1^3"],
-            "relevant_outside_library": [], "settings": {"rig": "replica", "mode": 1, "seed": 0}}
+    return Score(dataset=dataset, method=method, problem_hash="", terms=terms, coefficients={},
+                 forced={"c": 1.0, "k": 1.0}, nmse_equation=0.1,
+                 nmse_simulation=sim if stable else None, stable=stable, precision=1.0,
+                 recall=recall, coef_errors={}, coef_error_direct=0.01, coef_error_linear=0.001,
+                 relevant=("p1^3",), relevant_outside_library=(), max_correlation=0.9,
+                 seconds=seconds, settings={"rig": "replica", "mode": 1, "seed": 0})
 
 
 def test_aggregate_counts_unstable_models_as_worst_in_the_median():
@@ -54,10 +54,9 @@ def test_same_seeds_give_same_numbers_and_same_text(tmp_path):
     def once():
         done = evaluate_specs(specs, methods, jobs=1, progress=False)
         rows = [r for s in specs for r in done[s]]
-        sweeps = [{**r, "sweep_label": "noise@replica/mode1"}
-                  for r in run_sweeps(DatasetSpec(rig="replica", mode=1, decay=1.0), ("noise",),
-                                      (0, 1), methods, quick=True, jobs=1, progress=False,
-                                      known=done)]
+        sweeps = {"noise@replica/mode1": run_sweeps(
+            DatasetSpec(rig="replica", mode=1, decay=1.0), ("noise",), (0, 1), methods,
+            quick=True, jobs=1, progress=False, known=done)}
         return rows, sweeps
 
     (rows1, sweeps1), (rows2, sweeps2) = once(), once()
@@ -78,3 +77,13 @@ def test_same_seeds_give_same_numbers_and_same_text(tmp_path):
     assert f"{best['mean_rank']:.2f}" in text
     comparison.plot_overview(rows1, tmp_path / "o.png")
     assert (tmp_path / "o.png").stat().st_size > 1000
+
+
+def test_points_json_is_every_score_then_every_sweep_row_with_its_label():
+    score = _row("exhaustive", "d1", 1.0)
+    sweep_rows = {"noise@replica/mode1": [SweepRow(score, "noise", "noise", 0.01)]}
+    points = json.loads(json.dumps(points_json([score], sweep_rows)))
+    assert points["comparison"] == [json.loads(json.dumps(score.to_dict()))]
+    (row,) = points["sweeps"]
+    assert list(row)[-4:] == ["sweep", "parameter", "value", "sweep_label"]
+    assert row["sweep_label"] == "noise@replica/mode1" and row["method"] == "exhaustive"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -145,17 +147,17 @@ def test_same_seed_gives_same_numbers_other_seed_other_noise():
     methods = ("exhaustive", "orthogonal")
     first, again = evaluate_spec(SMALL, methods), evaluate_spec(SMALL, methods)
     for a, b in zip(first, again):
-        assert {**a, "seconds": 0} == {**b, "seconds": 0}
+        assert replace(a, seconds=0.0) == replace(b, seconds=0.0)
     other = evaluate_spec(DatasetSpec(**{**SMALL.__dict__, "seed": 4}), methods)
-    assert other[0]["nmse_equation"] != first[0]["nmse_equation"]
+    assert other[0].nmse_equation != first[0].nmse_equation
 
 
 def test_dataset_that_cannot_be_generated_gives_failed_rows():
     # far above the replica's stable appropriated level: the coupled Eq. 15 diverges
     rows = evaluate_spec(DatasetSpec(rig="replica", mode=1, level=100.0, decay=1.0),
                          ("exhaustive", "forward"))
-    assert [r["method"] for r in rows] == ["exhaustive", "forward"]
-    assert all(r["error"] and r["stable"] is False and r["nmse_equation"] is None for r in rows)
+    assert [r.method for r in rows] == ["exhaustive", "forward"]
+    assert all(r.error and r.stable is False and r.nmse_equation is None for r in rows)
 
 
 def test_spec_rejects_unknown_settings():

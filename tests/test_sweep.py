@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 import study.sweep as sweep
-from study.harness import DatasetSpec
+from nlrdm.errors import OptionError
+from study.harness import DatasetSpec, Score, failed_score
 from study.sweep import (
     DEFAULT_SEEDS,
     SWEEPS,
+    SweepRow,
     add_arguments,
     evaluate_specs,
     plot_sweep,
@@ -31,8 +34,13 @@ def _parse(*argv: str) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def _numbers(rows: list[dict]) -> list[dict]:
-    return sorted(({**r, "seconds": 0.0} for r in rows), key=lambda r: (r["dataset"], r["method"]))
+def _numbers(rows: list[Score]) -> list[Score]:
+    return sorted((replace(r, seconds=0.0) for r in rows), key=lambda r: (r.dataset, r.method))
+
+
+def _score(method: str, **scores) -> Score:
+    """A method's score with the given values (the rest as a failed method's, but no error)."""
+    return replace(failed_score(TINY, method, "", 0.0, OptionError("-")), error=None, **scores)
 
 
 def test_command_line_defaults_and_options():
@@ -64,7 +72,7 @@ def test_shared_points_are_evaluated_once(monkeypatch):
 
     def fake(spec, methods):
         calls.append(spec)
-        return [{"method": m, "dataset": spec.name, "value": None} for m in methods]
+        return [failed_score(spec, m, "", 0.0, OptionError("not run")) for m in methods]
 
     monkeypatch.setattr(sweep, "evaluate_spec", fake)
     rows = run_sweeps(TINY, ("noise", "appropriation"), (0, 1), ("exhaustive",), quick=True,
@@ -72,7 +80,7 @@ def test_shared_points_are_evaluated_once(monkeypatch):
     # the base point (noise 0.01, MMIF pattern) belongs to both sweeps but runs once per seed
     assert len(calls) == len(set(calls)) == 2 * (3 + 3 - 1)
     assert len(rows) == 2 * (3 + 3)
-    assert {r["sweep"] for r in rows} == {"noise", "appropriation"}
+    assert {r.sweep for r in rows} == {"noise", "appropriation"}
 
 
 def test_joblib_workers_give_the_serial_numbers():
@@ -94,7 +102,7 @@ def test_dask_local_cluster_gives_the_serial_numbers():
 
 
 def test_spread_is_median_and_interquartile_range_over_seeds():
-    rows = [{"method": "m", "value": 1, "recall": float(x), "stable": x % 2 == 0}
+    rows = [SweepRow(_score("m", recall=float(x), stable=x % 2 == 0), "noise", "noise", 1)
             for x in (1, 2, 3, 4, 5)]
     median, low, high = spread(rows, "recall", [1], "m")
     # numpy's linear percentiles of 1..5: 2, 3, 4
@@ -117,9 +125,9 @@ def test_main_writes_json_of_every_point_and_a_png_per_sweep(tmp_path, capsys):
 
 
 def test_plot_handles_categories_and_unstable_points(tmp_path):
-    rows = [{"sweep": "appropriation", "method": m, "value": v, "nmse_equation": 1.0,
-             "nmse_simulation": None if v == "wrong" else 2.0, "recall": 1.0, "precision": 0.5,
-             "coef_error_direct": 0.1, "stable": v != "wrong", "settings": {"seed": s}}
+    rows = [SweepRow(_score(m, nmse_equation=1.0, nmse_simulation=None if v == "wrong" else 2.0,
+                            recall=1.0, precision=0.5, coef_error_direct=0.1, stable=v != "wrong",
+                            settings={"seed": s}), "appropriation", "pattern", v)
             for m in FAST for v in ("mmif", "single", "wrong") for s in (0, 1)]
     plot_sweep(rows, SWEEPS["appropriation"], tmp_path / "a.png", FAST)
     assert (tmp_path / "a.png").stat().st_size > 1000
