@@ -44,9 +44,17 @@ class Effect:
     identifiable: bool = True
 
 
+def monomials(factors: Sequence[Factor], degree: int) -> list[Term]:
+    """Every product of ``degree`` of the factors, repeats allowed, in combination order.
+
+    ``monomials([Factor("p", 1), Factor("p", 2)], 2)`` is ``p1^2, p1*p2, p2^2``; the names are
+    the terms' generated names.
+    """
+    return [Term(combo) for combo in combinations_with_replacement(factors, degree)]
+
+
 def _monomials(modes: Sequence[int], degree: int) -> list[Term]:
-    return [Term(tuple(Factor("p", m) for m in combo))
-            for combo in combinations_with_replacement(sorted(modes), degree)]
+    return monomials([Factor("p", m) for m in sorted(modes)], degree)
 
 
 def _cross_cubic(modes: tuple[int, ...], mode: int, _param: float) -> list[Term]:
