@@ -24,8 +24,10 @@ def _parser() -> argparse.ArgumentParser:
 
     add_arguments(sweep)
     bench = commands.add_parser("bench", help="speed, measured side by side")
-    bench.add_argument("--json", action="store_true")
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--quick", action="store_true", help="smaller sizes")
+    bench.add_argument("--rules", action="store_true",
+                       help="the selection-rule check against known sparse models instead")
     return parser
 
 
@@ -56,10 +58,15 @@ def _sweep(args: argparse.Namespace) -> None:
 
 
 def _bench(args: argparse.Namespace) -> None:
-    from study.bench import print_bench, run_bench
+    if args.rules:
+        from study.bench.rules import print_rules, run_rule_check
 
-    result = run_bench(quick=args.quick)
-    print(json.dumps(result, indent=2) if args.json else print_bench(result))
+        result, text = run_rule_check(), print_rules
+    else:
+        from study.bench import print_bench, run_bench
+
+        result, text = run_bench(quick=args.quick), print_bench
+    print(json.dumps(result, indent=2) if args.json else text(result))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

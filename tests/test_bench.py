@@ -1,9 +1,14 @@
 """Tests of study.bench's simulation and identify sections: JSON rows and correctness, no timing."""
 
+import json
+
 import numpy as np
 import pytest
 
+import study.bench.simulation as simulation
 from study import bench
+from study.__main__ import main
+from study.bench import rules, systems
 
 SIMULATION_KEYS = {"method", "models", "steps", "seconds", "error"}
 
@@ -12,8 +17,8 @@ SIMULATION_KEYS = {"method", "models", "steps", "seconds", "error"}
 def small_simulation_rows():
     """``bench_simulation(quick=True)`` on a 512-sample equation and a 2,048-sample batch."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(bench, "SIM_QUICK_SAMPLES", 512)
-        patch.setattr(bench, "SIM_SAMPLES", 2_048)
+        patch.setattr(simulation, "SIM_QUICK_SAMPLES", 512)
+        patch.setattr(simulation, "SIM_SAMPLES", 2_048)
         return bench.bench_simulation(quick=True)
 
 
@@ -33,10 +38,10 @@ def test_every_integrator_reaches_the_stated_error_of_the_fine_reference(small_s
 
 def test_compiled_rk4_agrees_with_solve_ivp_dop853_to_the_stated_error():
     """Independent check: scipy's DOP853 at rtol 1e-11 against the compiled RK4 at 4 substeps."""
-    case = bench.simulation_case(1_024)
-    compiled = bench.compiled_response(case, 4)
-    ivp, _ = bench.ivp_response(case, "DOP853", 1e-11)
-    assert bench.relative_error(compiled, ivp) <= bench.SIM_TARGET_ERROR
+    case = systems.simulation_case(1_024)
+    compiled = simulation.compiled_response(case, 4)
+    ivp, _ = simulation.ivp_response(case, "DOP853", 1e-11)
+    assert simulation.relative_error(compiled, ivp) <= bench.SIM_TARGET_ERROR
     assert np.max(np.abs(compiled)) > 1e-4  # a real response, not rest
 
 
@@ -67,3 +72,20 @@ def test_identify_rows_recover_the_bench_equation_with_both_libraries():
     assert [row["library"] for row in rows] == ["cubic", "quadratic+cubic"]
     assert [row["subsets"] for row in rows] == [2**10, 2**16]
     assert all(set(row["chosen"]) == {"p1^3", "p1^2*p2"} for row in rows)
+
+
+def test_sparse_problems_take_their_columns_from_the_named_library():
+    problem = systems.sparse_problem(systems.SYSTEMS["quadratic-3"], 1.0, 0, n_samples=500)
+    assert len(problem.names) == 16 and {"p3^2", "p3^3", "p1*p3"} <= set(problem.names)
+    assert systems.bench_problem(24, 500).names[:4] == ("p1^3", "p1^2*p2", "p1^2*p3", "p1^2*v1")
+    assert systems.five_mode_problem(500, damping=True).names[-1] == "p5^2*v1"
+
+
+def test_rules_are_reached_through_python_m_study_bench(monkeypatch, capsys):
+    result = {"cases": 1, "default": [0.05, 1e-4],
+              "rates": [{"tolerance": [0.05, 1e-4], "white": 1.0, "coloured": 0.5}]}
+    monkeypatch.setattr(rules, "run_rule_check", lambda: result)
+    assert main(["bench", "--rules", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == result
+    assert main(["bench", "--rules"]) == 0
+    assert "0.05" in capsys.readouterr().out

@@ -11,7 +11,7 @@ from nlrdm.errors import OptionError
 from nlrdm.nonlinear.regression import RegressionProblem
 from nlrdm.nonlinear.selection.branch_and_bound import branch_and_bound_search
 from nlrdm.nonlinear.selection.exhaustive import exhaustive_search, mask_columns
-from study.bench import SYSTEMS, bench_problem, five_mode_problem, sparse_problem
+from study.bench.systems import SYSTEMS, bench_problem, five_mode_problem, sparse_problem
 
 
 def _scored_on_train(problem: RegressionProblem) -> RegressionProblem:

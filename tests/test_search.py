@@ -11,13 +11,8 @@ import pytest
 from nlrdm.errors import OptionError
 from nlrdm.nonlinear.regression import RegressionProblem
 from nlrdm.nonlinear.selection.exhaustive import exhaustive_search, mask_columns, select_exhaustive
-from study.bench import (
-    SYSTEMS,
-    bench_problem,
-    plain_nmse,
-    sparse_problem,
-    true_coefficients,
-)
+from study.bench.search import plain_nmse
+from study.bench.systems import SYSTEMS, bench_problem, sparse_problem, true_coefficients
 
 
 def _plain_best_per_size(problem: RegressionProblem, scores: dict) -> dict[int, tuple]:

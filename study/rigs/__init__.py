@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from study.rigs.wing import wing_rig
 
+NONLINEAR_MODES = (1, 2, 3)
+"""The nonlinear modes the study retains on both rigs: Eq. 14's ``p1, p2, p3``."""
+
 
 def rig_summary() -> dict:
     """The wing rig's first five flexible modes, for ``python -m study rig --json``.
