@@ -1,4 +1,4 @@
-"""The paper's own missing effect, found on the virtual wing rig (issue 6, item 4).
+"""The paper's own missing effect, found on the virtual wing rig by the diagnosis ladder.
 
 The rig's pylons follow Eq. 11-12, ``g(d) = c0 + c1 d + c2 d^2 + c3 d^3``: a quadratic part that
 the paper's cubic-only library (Eq. 14) cannot represent ("the inclusion of second-order
@@ -15,13 +15,12 @@ from nlrdm.diagnosis.ladder import Rung, ladder
 from nlrdm.diagnosis.suspects import RULE_FLOOR_FACTOR, RULE_RELATIVE
 from nlrdm.nonlinear.transform import to_modal
 from nlrdm.plotting.diagnosis import diagnosis_figures, ladder_figure
+from study.rigs import NONLINEAR_MODES
 from study.rigs.burst import appropriated_burst
 from study.rigs.wing import wing_rig
 
 MODES = (1, 2)
 """Appropriated modes of the story: the two hardening modes of the pylons."""
-RETAINED = (1, 2, 3)
-"""Retained nonlinear modes, as in the paper's Eq. 14."""
 NOISE = 0.005
 SEED = 0
 PREFIX = "diagnosis_"
@@ -40,10 +39,10 @@ def rig_ladder(mode: int, out_dir: Path) -> tuple[list[Rung], dict[str, float]]:
     linear = rig.modes(5)
     test = appropriated_burst(rig, mode, noise=NOISE, seed=SEED + mode)
     record = to_modal(test.record, linear.shapes, linear.shapes_at_shakers, linear.modal_mass, mode)
-    rungs = ladder(record, "cubic", seed=SEED, max_rungs=3, modes=RETAINED, start=test.t1)
+    rungs = ladder(record, "cubic", seed=SEED, max_rungs=3, modes=NONLINEAR_MODES, start=test.t1)
     for k, rung in enumerate(rungs, start=1):
         diagnosis_figures(rung.report, out_dir, f"{PREFIX}mode{mode}_rung{k}_")
-    truth = next(t for t in rig.modal_truth(RETAINED) if t.mode == mode).terms
+    truth = next(t for t in rig.modal_truth(NONLINEAR_MODES) if t.mode == mode).terms
     return rungs, truth
 
 
@@ -131,7 +130,7 @@ def section(out_dir: Path, quick: bool = False) -> str:
              "circularly in time). The accepted effect is added to the library, the exhaustive search "
              "runs again, and the new model is diagnosed in turn.", "",
              f"Appropriated bursts on the wing rig (Eq. 13 chirp), {100 * NOISE:.1f} % channel noise, "
-             f"retained modes {RETAINED}, split seed {SEED}.", ""]
+             f"retained modes {NONLINEAR_MODES}, split seed {SEED}.", ""]
     for mode in modes:
         rungs, truth = rig_ladder(mode, out_dir)
         parts += _mode_part(mode, rungs, truth, out_dir)

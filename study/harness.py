@@ -42,16 +42,13 @@ from nlrdm.errors import NlrdmError, OptionError
 from nlrdm.model.terms import evaluate, parse_term
 from nlrdm.nonlinear.identify import candidate_terms, regression_problem, simulation_scores
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
-from nlrdm.nonlinear.selection.exhaustive import select_exhaustive
 from nlrdm.nonlinear.states import ModalStates, modal_states
 from nlrdm.nonlinear.transform import band_limit, to_modal
 from nlrdm.records import ModalRecord
+from study.rigs import NONLINEAR_MODES
 from study.rigs.burst import DEFAULT_LEVELS, appropriated_burst, true_pattern
 from study.rigs.replica import replica_rig
 from study.rigs.wing import noisy_record, wing_rig
-
-NONLINEAR_MODES = (1, 2, 3)
-"""Retained nonlinear modes of both rigs (Eq. 14's p1, p2, p3)."""
 
 LIBRARIES = {
     "cubic": ("cubic", ()),
@@ -320,12 +317,12 @@ def _pysindy(prepared: Prepared) -> Selection:
 
 
 def method_runners() -> dict[str, Callable[[Prepared], Selection]]:
-    """Every compared method: exhaustive search, each of ``baselines.METHODS``, pysindy's model.
+    """Every compared method: each of ``baselines.METHODS`` (the exhaustive search first), then
+    pysindy's own model.
 
     Each runner takes the prepared dataset and hands its single ``problem`` object to the method.
     """
-    runners: dict[str, Callable[[Prepared], Selection]] = {
-        "exhaustive": lambda prepared: select_exhaustive(prepared.problem)}
+    runners: dict[str, Callable[[Prepared], Selection]] = {}
     for name, select in METHODS.items():
         runners[name] = lambda prepared, select=select: select(prepared.problem)
     runners["pysindy_model"] = _pysindy

@@ -15,11 +15,11 @@ from nlrdm.nonlinear.regression import Selection
 from nlrdm.nonlinear.transform import to_modal
 from nlrdm.plotting.identification import plot_fit_against_terms, plot_restoring_surface
 from nlrdm.records import ModalRecord
+from study.rigs import NONLINEAR_MODES
 from study.rigs.burst import BurstTest, Rig, appropriated_burst, rig_name
 from study.rigs.replica import replica_rig
 from study.rigs.wing import RigModes, wing_rig
 
-NONLINEAR_MODES = (1, 2, 3)
 NOISE = 0.005
 SEED = 0
 

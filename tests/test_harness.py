@@ -59,7 +59,7 @@ def test_fair_every_method_receives_the_same_problem_object(prepared, monkeypatc
         return select_exhaustive(problem)
 
     monkeypatch.setattr(harness, "METHODS", {"a": spy, "b": spy, "c": spy})
-    run_methods(prepared, ("exhaustive", "a", "b", "c"))
+    run_methods(prepared, ("a", "b", "c"))
     assert len(seen) == 3 and all(problem is prepared.problem for problem in seen)
 
 
