@@ -7,6 +7,8 @@ import json
 import sys
 from collections.abc import Sequence
 
+import matplotlib
+
 from nlrdm.cli import OneLineParser
 from nlrdm.errors import NlrdmError
 
@@ -71,6 +73,8 @@ def _bench(args: argparse.Namespace) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run a study command; returns the exit status."""
+    # the study's figures are only written to files: no display needed, chosen once, here
+    matplotlib.use("Agg")
     try:
         args = _parser().parse_args(argv)
         {"rig": _rig, "run": _run, "sweep": _sweep, "bench": _bench}[args.command](args)

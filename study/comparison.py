@@ -13,15 +13,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.stats import rankdata  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from scipy.stats import rankdata
 
 from nlrdm.io.write import write_json
-from study.harness import (  # noqa: E402
+from study.harness import (
     METHOD_NAMES,
     NONLINEAR_MODES,
     RIGS,
@@ -29,7 +26,7 @@ from study.harness import (  # noqa: E402
     Score,
     comparison_specs,
 )
-from study.sweep import SWEEPS, SweepRow, evaluate_specs, plot_sweep, run_sweeps  # noqa: E402
+from study.sweep import SWEEPS, SweepRow, evaluate_specs, plot_sweep, run_sweeps
 
 SWEEP_METHODS = tuple(m for m in METHOD_NAMES if m != "pysindy_model")
 NOISE = 0.01

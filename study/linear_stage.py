@@ -14,11 +14,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 from nlrdm.linear.appropriation import mmif, quadrature_index
 from nlrdm.linear.decay import decay_curve
@@ -29,7 +26,7 @@ from nlrdm.linear.modal import ModalModel, modal_model_from_frf
 from nlrdm.linear.polymax import Stabilization, stabilization_diagram
 from nlrdm.linear.signals import apply_pattern, burst_random, stepped_sine, stepped_sine_schedule
 from nlrdm.linear.stepped import SteppedResponse, harmonic_fit, jump_frequencies, stepped_response
-from study.rigs.wing import WingRig, wing_rig  # noqa: E402
+from study.rigs.wing import WingRig, wing_rig
 
 STORE1_LATERAL = 7   # sensor index of store 1's lateral accelerometer (Figs. 9-10)
 BAND_HZ = (8.0, 150.0)
@@ -64,8 +61,8 @@ def run_linear_stage(out_dir: str | Path, quick: bool = False, seed: int = 0) ->
     -------
     dict
         ``table1_markdown``, ``homogeneity_markdown``, ``modes`` (identified vs truth, errors),
-        ``acceptance`` (booleans of issue 3), ``homogeneity``, ``mmif_patterns``, ``stepped``,
-        ``decay``, ``figures`` (file names), ``seconds``.
+        ``acceptance`` (each check against the rig's truth: passed or not), ``homogeneity``,
+        ``mmif_patterns``, ``stepped``, ``decay``, ``figures`` (file names), ``seconds``.
     """
     start = time.perf_counter()
     out = Path(out_dir)
@@ -153,7 +150,7 @@ def decay_campaign(rig: WingRig, cfg: StageConfig) -> dict:
 
 def summarize(rig: WingRig, model: ModalModel, homog: Homogeneity, stepped: dict,
               decays: dict) -> dict:
-    """Numbers and tables: identified vs truth, acceptance of issue 3, jumps, decay trends."""
+    """Numbers and tables: identified vs truth, the acceptance checks, jumps, decay trends."""
     truth = rig.modes(model.freq_hz.size)
     freq_err = model.freq_hz / truth.freq_hz - 1
     zeta_err = model.zeta / truth.zeta - 1
@@ -375,7 +372,7 @@ def section(out_dir: str | Path, quick: bool = False) -> tuple[str, dict]:
         "masses from the driving points; MMIF force patterns. Identified against the rig's truth:",
         "", results["table1_markdown"], "",
         f"![stabilization diagram]({figures['stab']})", "",
-        f"Acceptance of issue 3 — passed: {', '.join(passed) or 'none'}"
+        f"Acceptance checks against the rig's truth — passed: {', '.join(passed) or 'none'}"
         + (f"; failed: {', '.join(failed)}." if failed else "."), "",
         "Homogeneity: the natural-frequency shift of a single-mode fit near each peak, against the "
         "lowest level; a mode is nonlinear when it shifts by more than the threshold:", "",

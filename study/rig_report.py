@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from study.rigs.burst import appropriated_burst  # noqa: E402
-from study.rigs.wing import WingRig, wing_rig  # noqa: E402
-from study.rigs.wing_fe import TABLE1_FREQ_HZ, TABLE1_MODAL_MASS, TABLE1_ZETA  # noqa: E402
+from study.rigs.burst import appropriated_burst
+from study.rigs.wing import WingRig, wing_rig
+from study.rigs.wing_fe import TABLE1_FREQ_HZ, TABLE1_MODAL_MASS, TABLE1_ZETA
 
 
 def _table1(rig: WingRig) -> str:

@@ -21,17 +21,14 @@ from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from joblib import Parallel, delayed
+from tqdm import tqdm
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from joblib import Parallel, delayed  # noqa: E402
-from tqdm import tqdm  # noqa: E402
-
-from nlrdm.errors import OptionError  # noqa: E402
+from nlrdm.errors import OptionError
 from nlrdm.io.write import write_json
-from study.harness import (  # noqa: E402
+from study.harness import (
     LIBRARIES,
     METHOD_NAMES,
     PATTERNS,

@@ -1,4 +1,4 @@
-"""Appropriated burst tests on a rig (paper sections II and VII; issue 4 item 1).
+"""Appropriated burst tests on a rig (paper sections II and VII).
 
 A burst drives one mode through both shakers with a force pattern (normally the MMIF's) and then
 lets the structure decay freely inside the record. Two signals:
