@@ -49,7 +49,7 @@ SIM_TOLERANCES = (1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 3e-9, 1e-9, 3e-10, 1
 
 
 def compiled_response(case: SimulationCase, substeps: int) -> np.ndarray:
-    """Mode 1's displacement (m) by :func:`nlrdm.simulate.simulate_equation`, shape (N,)."""
+    """Mode 1's displacement (m) by :func:`nlrdm.simulation.rk4.simulate_equation`, shape (N,)."""
     code = encode([parse_term(name) for name in case.names])
     return simulate_equation(SIM_MASS, SIM_C, SIM_K, code, case.coeffs, 1, case.force, case.p_in,
                              case.v_in, case.dt, substeps=substeps).p
@@ -59,7 +59,7 @@ def python_rhs(case: SimulationCase) -> Callable[[float, np.ndarray], list[float
     """The same equation as a plain Python right-hand side for ``solve_ivp``.
 
     Force and ``p2`` are interpolated linearly between samples, exactly as
-    :func:`~nlrdm.simulate.simulate_equation` does, so both integrate the same ODE.
+    :func:`~nlrdm.simulation.rk4.simulate_equation` does, so both integrate the same ODE.
     """
     force, p2 = case.force.tolist(), case.p_in[:, 1].tolist()
     last = len(force) - 2
