@@ -18,6 +18,19 @@ class OptionError(NlrdmError):
     """An option has an unknown name or a value outside its range."""
 
 
+class MissingDependencyError(NlrdmError):
+    """A feature needs an optional package that is not installed; the message names the extra.
+
+    ``MissingDependencyError("reading UFF files", "pyuff", "uff")`` reads
+    ``reading UFF files needs pyuff: pip install 'nlrdm[uff]'``.
+    """
+
+    def __init__(self, feature: str, package: str, extra: str) -> None:
+        super().__init__(f"{feature} needs {package}: pip install 'nlrdm[{extra}]'")
+        self.package = package
+        self.extra = extra
+
+
 class IdentificationError(NlrdmError):
     """The regression cannot be solved: too few samples or collinear candidate terms."""
 

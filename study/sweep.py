@@ -26,7 +26,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from tqdm import tqdm
 
-from nlrdm.errors import OptionError
+from nlrdm.errors import MissingDependencyError, OptionError
 from nlrdm.io.write import write_json
 from study.harness import (
     LIBRARIES,
@@ -254,7 +254,10 @@ def _completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...], jobs: int
 
 def _dask_completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...],
                     address: str) -> Iterable[tuple[int, list[Score]]]:
-    from dask.distributed import Client, as_completed
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise MissingDependencyError("running the sweeps on a Dask cluster", "dask", "dask") from None
 
     with Client(address) as client:
         futures = [client.submit(_indexed, i, spec, methods, pure=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
 from nlrdm import io
-from nlrdm.errors import NlrdmError, OptionError, RecordError
+from nlrdm.errors import MissingDependencyError, NlrdmError, OptionError, RecordError
 
 FS = 1024.0
 N = 256
@@ -88,6 +89,18 @@ def test_physical_uff_round_trip_to_the_format_digits(tmp_path, suffix):
     assert_allclose(back.accel, record.accel, rtol=1e-10, atol=1e-12)
     assert_allclose(back.t, record.t, rtol=0, atol=5e-6 * record.t[-1])
     assert_array_equal(back.shaker_sensor, record.shaker_sensor)
+
+
+def test_uff_without_pyuff_names_the_extra_to_install(tmp_path, monkeypatch):
+    path = tmp_path / "rec.uff"
+    io.write_physical(path, physical())
+    monkeypatch.setitem(sys.modules, "pyuff", None)  # import pyuff now raises ImportError
+    with pytest.raises(MissingDependencyError, match=r"reading UFF files needs pyuff: "
+                                                     r"pip install 'nlrdm\[uff\]'"):
+        io.read_physical(path)
+    with pytest.raises(MissingDependencyError, match=r"writing UFF files needs pyuff"):
+        io.write_physical(tmp_path / "other.uff", physical())
+    assert not (tmp_path / "other.uff").exists()
 
 
 def test_npz_holds_exactly_the_design_keys(tmp_path):

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 import study.sweep as sweep
-from nlrdm.errors import OptionError
+from nlrdm.errors import MissingDependencyError, OptionError
 from study.harness import DatasetSpec, Score, failed_score
 from study.sweep import (
     DEFAULT_SEEDS,
@@ -99,6 +100,12 @@ def test_dask_local_cluster_gives_the_serial_numbers():
         remote = evaluate_specs([TINY], ("exhaustive",), dask=cluster.scheduler_address,
                                 progress=False)
     assert _numbers(remote[TINY]) == _numbers(serial[TINY])
+
+
+def test_dask_mode_without_dask_names_the_extra_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    with pytest.raises(MissingDependencyError, match=r"needs dask: pip install 'nlrdm\[dask\]'"):
+        evaluate_specs([TINY], ("exhaustive",), dask="tcp://localhost:8786", progress=False)
 
 
 def test_spread_is_median_and_interquartile_range_over_seeds():

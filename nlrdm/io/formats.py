@@ -47,9 +47,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import pyuff
 
-from nlrdm.errors import NlrdmError, RecordError
+from nlrdm.errors import MissingDependencyError, NlrdmError, RecordError
 
 METADATA_KEYS = {"shaker_sensor": int, "mass": float, "mode": int}
 _COLUMN_KINDS = {"force": "force", "f": "force", "accel": "accel", "a": "accel",
@@ -264,10 +263,20 @@ def write_uff(path: Path, t: np.ndarray, force: np.ndarray, accel: np.ndarray,
             for s in range(force.shape[1])]
     sets += [_uff_set(t, accel[:, j], f"accel {j + 1}", j + 1, UFF_ACCEL_TYPE, "m/s^2")
              for j in range(accel.shape[1])]
+    pyuff = _pyuff("writing UFF files")
     try:
         pyuff.UFF(str(path)).write_sets(sets, mode="overwrite")
     except Exception as err:  # pyuff raises bare Exception for every failure
         raise NlrdmError(f"{path}: pyuff could not write the UFF file ({err})") from None
+
+
+def _pyuff(feature: str):
+    """The optional UFF package (the ``uff`` extra), imported when a UFF file is first used."""
+    try:
+        import pyuff
+    except ImportError:
+        raise MissingDependencyError(feature, "pyuff", "uff") from None
+    return pyuff
 
 
 def _uff_set(t: np.ndarray, data: np.ndarray, name: str, node: int, kind: int,
@@ -282,6 +291,7 @@ def _uff_set(t: np.ndarray, data: np.ndarray, name: str, node: int, kind: int,
 def _uff_sets(path: Path, source: str) -> list[dict]:
     # pyuff parses untrusted text with numpy: silence its overflow warnings, the values are
     # checked afterwards; it signals every malformed file with a bare Exception.
+    pyuff = _pyuff("reading UFF files")
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         try:
