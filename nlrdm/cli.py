@@ -176,14 +176,18 @@ def _identify(args: argparse.Namespace) -> int:
     _warn_if_ringing(args.record, record)  # after the checks, so that a refusal stays one line
     payload = _identification_payload(result)
     if args.out:
-        write_json(args.out, payload)
+        write_json(args.out, _identification_payload(result, timing=False))
     _print(args, payload, result.equation.text() + "\n" + _scores(result.equation.validation))
     return 0
 
 
-def _identification_payload(result: Identification) -> dict:
-    """The identified equation's JSON (DESIGN.md) and the search's best model per size."""
-    return {**result.equation.to_dict(), "search": result.search.summary()}
+def _identification_payload(result: Identification, timing: bool = True) -> dict:
+    """The identified equation's JSON (DESIGN.md) and the search's best model per size.
+
+    The model file (``timing=False``) leaves the search's wall-clock time out: the same command
+    writes the same bytes on every run.
+    """
+    return {**result.equation.to_dict(), "search": result.search.summary(timing)}
 
 
 def _scores(validation: dict) -> str:

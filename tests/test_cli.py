@@ -35,6 +35,7 @@ def test_identify_json_has_the_design_keys(modal_record, capsys, tmp_path):
     assert set(printed["validation"]) >= {"nmse_equation", "nmse_simulation", "mse_paper"}
     assert printed["search"]["subsets"] == 2**4
     assert [b["size"] for b in printed["search"]["best_per_size"]] == [0, 1, 2, 3, 4]
+    assert printed["search"].pop("seconds") >= 0.0  # timings on the console, not in the file
     assert json.loads(out.read_text()) == printed
     assert "p1^3" in printed["terms"]
     np.testing.assert_allclose(printed["k"], 2.0 * (2 * np.pi * 14.45) ** 2, rtol=0.01)
@@ -48,6 +49,17 @@ def test_identify_is_reproducible_bit_for_bit(modal_record, capsys):
         printed["search"].pop("seconds")
         outputs.append(printed)
     assert outputs[0] == outputs[1]
+
+
+def test_model_files_of_two_processes_are_byte_identical(modal_record, tmp_path):
+    outs = [tmp_path / f"model{k}.json" for k in range(2)]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    for out in outs:
+        subprocess.run([sys.executable, "-m", "nlrdm.cli", "identify", str(modal_record),
+                        "--modes", "1,2", "--out", str(out)], env=env, check=True,
+                       capture_output=True, timeout=120)
+    assert outs[0].read_bytes() == outs[1].read_bytes()
+    assert "seconds" not in json.loads(outs[0].read_text())["search"]
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -107,6 +119,7 @@ def test_diverging_model_reports_time_amplitude_terms_and_no_nan(tmp_path, capsy
     assert main(["identify", str(path), "--modes", "1", "--out", str(out), "--json"]) == 0
     captured = capsys.readouterr()
     printed = _strict_json(captured.out)
+    printed["search"].pop("seconds")
     assert _strict_json(out.read_text()) == printed
     assert printed["c"] < 0 and printed["terms"]["p1^3"] < 0
     validation = printed["validation"]

@@ -291,7 +291,9 @@ def test_response_not_decayed_warns_once_and_still_identifies(files, capsys, tmp
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("nlrdm: warning:")
     assert "has not decayed" in lines[0] and "integration leaks" in lines[0]
-    assert json.loads(captured.out) == json.loads(out.read_text())
+    printed = json.loads(captured.out)
+    printed["search"].pop("seconds")
+    assert printed == json.loads(out.read_text())
 
 
 def _run(*argv: str) -> subprocess.CompletedProcess:

@@ -96,18 +96,27 @@ class SearchResult:
     select: str = "equation"
     front_simulation: tuple[float | None, ...] = ()
 
-    def summary(self) -> dict:
+    def summary(self, timing: bool = True) -> dict:
         """The ``"search"`` object of ``nlrdm identify --json`` (DESIGN.md): best per size, counts.
 
         ``select`` names the score the rule was applied to (``"equation"`` or ``"simulation"``);
         each best-per-size row carries its windowed simulation NMSE (``None`` if it diverged)
         when the front was simulated.
+
+        Parameters
+        ----------
+        timing : bool
+            Include ``seconds``, the wall-clock time. A model file leaves it out, so that the
+            same command writes the same bytes on every run and machine.
         """
         front = [b.to_dict() for b in self.best_per_size]
         for row, error in zip(front, self.front_simulation):
             row["nmse_simulation_windows"] = error
-        return {"best_per_size": front, "subsets": self.subsets, "skipped": self.skipped,
-                "seconds": self.seconds, "rule": self.rule, "select": self.select}
+        summary = {"best_per_size": front, "subsets": self.subsets, "skipped": self.skipped,
+                   "seconds": self.seconds, "rule": self.rule, "select": self.select}
+        if not timing:
+            del summary["seconds"]
+        return summary
 
 
 @dataclass(frozen=True)
