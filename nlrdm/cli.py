@@ -7,11 +7,16 @@ reported on standard error in one line with a non-zero exit, never as a tracebac
 from __future__ import annotations
 
 import argparse
+import ctypes
 import dataclasses
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from nlrdm.errors import NlrdmError, OptionError, RecordError
 from nlrdm.io.read import read_record
@@ -98,20 +103,72 @@ def _seed(text: str) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    return run_command("nlrdm", _parser(), {"modal": _modal, "identify": _identify,
+                                            "diagnose": _diagnose}, argv)
+
+
+Command = Callable[[argparse.Namespace], str | None]
+"""A command: runs on the parsed arguments, returns what to print on standard output."""
+
+
+def run_command(prog: str, parser: argparse.ArgumentParser, commands: Mapping[str, Command],
+                argv: Sequence[str] | None = None) -> int:
+    """Parse `argv`, run its command with numpy's floating-point errors raised; the exit status.
+
+    While the command runs, standard output's file descriptor points at the null device, so
+    that nothing native code prints there (LAPACK's ``** On entry to ...``) can break ``--json``;
+    the command's own text is printed after. Every refusal is one line on standard error,
+    ``<prog>: error: <reason>``, and exit status 2. Numerics that overflow or go invalid, or a
+    linear-algebra routine that fails, are refused the same way, naming the command's input files.
+    """
     try:
-        args = _parser().parse_args(argv)
-        return {"modal": _modal, "identify": _identify, "diagnose": _diagnose}[args.command](args)
+        args = parser.parse_args(argv)
+        with _native_stdout_silenced(), np.errstate(over="raise", divide="raise", invalid="raise"):
+            text = commands[args.command](args)
     except NlrdmError as error:
-        print(f"nlrdm: error: {error}", file=sys.stderr)
-        return EXIT_USER_ERROR
+        return _refuse(prog, str(error))
+    except (FloatingPointError, np.linalg.LinAlgError) as error:
+        return _refuse(prog, f"{_named_inputs(args)}: the arithmetic failed ({error}): the "
+                             "values' magnitudes or their degeneracy leave no meaningful result")
+    if text is not None:
+        print(text)
+    return 0
 
 
-def _print(args: argparse.Namespace, payload: dict, text: str) -> None:
+def _refuse(prog: str, reason: str) -> int:
+    print(f"{prog}: error: {reason}", file=sys.stderr)
+    return EXIT_USER_ERROR
+
+
+def _named_inputs(args: argparse.Namespace) -> str:
+    """The input files of a command line, for a message about all of them."""
+    names = [*getattr(args, "records", ())]
+    names += [getattr(args, key) for key in ("record", "model", "modal") if getattr(args, key, None)]
+    return ", ".join(names) or "the input"
+
+
+@contextmanager
+def _native_stdout_silenced() -> Iterator[None]:
+    """File descriptor 1 on the null device; C streams are flushed before it is restored."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        yield
+    finally:
+        ctypes.CDLL(None).fflush(None)  # OpenBLAS's xerbla prints with C stdio, buffered
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
+
+
+def _output(args: argparse.Namespace, payload: dict, text: str) -> str:
     """JSON alone on stdout with --json, else readable text."""
-    print(json_text(payload, "standard output") if args.json else text)
+    return json_text(payload, "standard output") if args.json else text
 
 
-def _modal(args: argparse.Namespace) -> int:
+def _modal(args: argparse.Namespace) -> str:
     from nlrdm.linear.modal import estimate_modal_model
 
     if args.out:
@@ -121,8 +178,7 @@ def _modal(args: argparse.Namespace) -> int:
                                  n_modes=args.modes)
     if args.out:
         model.save(args.out)
-    _print(args, model.to_dict(), model.summary())
-    return 0
+    return _output(args, model.to_dict(), model.summary())
 
 
 def _warn_if_ringing(path: str, record: ModalRecord) -> None:
@@ -163,7 +219,7 @@ def _load_modal_model(path: str) -> ModalModel:
     return model
 
 
-def _identify(args: argparse.Namespace) -> int:
+def _identify(args: argparse.Namespace) -> str:
     from nlrdm.nonlinear.identify import identify
 
     inputs = [args.record] + ([args.modal] if args.modal else [])
@@ -177,8 +233,7 @@ def _identify(args: argparse.Namespace) -> int:
     payload = _identification_payload(result)
     if args.out:
         write_json(args.out, _identification_payload(result, timing=False))
-    _print(args, payload, result.equation.text() + "\n" + _scores(result.equation.validation))
-    return 0
+    return _output(args, payload, result.equation.text() + "\n" + _scores(result.equation.validation))
 
 
 def _identification_payload(result: Identification, timing: bool = True) -> dict:
@@ -195,7 +250,7 @@ def _scores(validation: dict) -> str:
                      for key, value in validation.items())
 
 
-def _diagnose(args: argparse.Namespace) -> int:
+def _diagnose(args: argparse.Namespace) -> str:
     from nlrdm.diagnosis.suspects import diagnose
 
     inputs = [args.record, args.model] + ([args.modal] if args.modal else [])
@@ -208,8 +263,7 @@ def _diagnose(args: argparse.Namespace) -> int:
     report = diagnose(record, equation, seed=args.seed)
     if args.plots:
         report = dataclasses.replace(report, figures=_diagnosis_figures(report, args.plots))
-    _print(args, report.to_dict(), report.summary())
-    return 0
+    return _output(args, report.to_dict(), report.summary())
 
 
 def _diagnosis_figures(report: DiagnosisReport, folder: str) -> tuple[str, ...]:

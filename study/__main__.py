@@ -9,8 +9,7 @@ from collections.abc import Sequence
 
 import matplotlib
 
-from nlrdm.cli import OneLineParser
-from nlrdm.errors import NlrdmError
+from nlrdm.cli import OneLineParser, run_command
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -33,33 +32,32 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _rig(args: argparse.Namespace) -> None:
+def _rig(args: argparse.Namespace) -> str:
     from study.rigs import rig_summary
 
     summary = rig_summary()
     if args.json:
-        print(json.dumps(summary, indent=2))
-        return
-    for number, mode in enumerate(summary["modes"], start=1):
-        print(f"mode {number}: {mode['frequency_hz']:8.2f} Hz  zeta {100 * mode['damping_ratio']:.2f} %"
-              f"  m {mode['modal_mass']:.2f} kg  {'sym ' if mode['symmetric'] else 'anti'}"
-              f"  store {100 * mode['store_participation']:.1f} %")
+        return json.dumps(summary, indent=2)
+    return "\n".join(
+        f"mode {number}: {mode['frequency_hz']:8.2f} Hz  zeta {100 * mode['damping_ratio']:.2f} %"
+        f"  m {mode['modal_mass']:.2f} kg  {'sym ' if mode['symmetric'] else 'anti'}"
+        f"  store {100 * mode['store_participation']:.1f} %"
+        for number, mode in enumerate(summary["modes"], start=1))
 
 
-def _run(args: argparse.Namespace) -> None:
+def _run(args: argparse.Namespace) -> str:
     from study.report import write_report
 
-    path = write_report(args.out, quick=args.quick)
-    print(f"report written to {path}")
+    return f"report written to {write_report(args.out, quick=args.quick)}"
 
 
-def _sweep(args: argparse.Namespace) -> None:
+def _sweep(args: argparse.Namespace) -> str:
     from study.sweep import main
 
-    main(args)
+    return main(args)
 
 
-def _bench(args: argparse.Namespace) -> None:
+def _bench(args: argparse.Namespace) -> str:
     if args.rules:
         from study.bench.rules import print_rules, run_rule_check
 
@@ -68,20 +66,15 @@ def _bench(args: argparse.Namespace) -> None:
         from study.bench import print_bench, run_bench
 
         result, text = run_bench(quick=args.quick), print_bench
-    print(json.dumps(result, indent=2) if args.json else text(result))
+    return json.dumps(result, indent=2) if args.json else text(result)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run a study command; returns the exit status."""
+    """Run a study command; returns the exit status (errors as :func:`nlrdm.cli.run_command`)."""
     # the study's figures are only written to files: no display needed, chosen once, here
     matplotlib.use("Agg")
-    try:
-        args = _parser().parse_args(argv)
-        {"rig": _rig, "run": _run, "sweep": _sweep, "bench": _bench}[args.command](args)
-    except NlrdmError as error:
-        print(f"study: error: {error}", file=sys.stderr)
-        return 2
-    return 0
+    return run_command("study", _parser(), {"rig": _rig, "run": _run, "sweep": _sweep,
+                                            "bench": _bench}, argv)
 
 
 if __name__ == "__main__":

@@ -133,8 +133,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def main(args: argparse.Namespace) -> None:
-    """Run the sweeps the options ask for and write ``sweep.json`` and the plots into ``--out``."""
+def main(args: argparse.Namespace) -> str:
+    """Run the sweeps the options ask for, write ``sweep.json`` and the plots into ``--out``.
+
+    Returns
+    -------
+    str
+        What was written where, for the console.
+    """
     seeds = range(args.seeds if args.seeds is not None
                   else QUICK_SEEDS if args.quick else DEFAULT_SEEDS)
     if len(seeds) < 1:
@@ -151,7 +157,7 @@ def main(args: argparse.Namespace) -> None:
                                     "points": [row.to_dict() for row in rows]})
     for name in names:
         plot_sweep(rows, SWEEPS[name], out / f"sweep_{name}.png", methods)
-    print(f"{len(rows)} rows, {len(names)} sweeps written to {out}")
+    return f"{len(rows)} rows, {len(names)} sweeps written to {out}"
 
 
 def sweep_specs(base: DatasetSpec, names: Sequence[str], seeds: Iterable[int],

@@ -322,3 +322,37 @@ def test_console_script_refuses_a_missing_file(tmp_path):
     assert done.returncode == 2 and done.stdout == ""
     assert done.stderr.strip().splitlines() == [f"nlrdm: error: {tmp_path / 'missing.npz'}: "
                                                 "no such file"]
+
+
+_NATIVE = """
+import ctypes, sys
+import numpy as np
+from nlrdm.cli import OneLineParser, run_command
+
+def noisy(args):
+    ctypes.CDLL(None).printf(b"** On entry to DLASCL parameter number  4 had an illegal value\\n")
+    return "the result"
+
+def overflowing(args):
+    return str(np.float64(1e300) * np.float64(1e300))
+
+parser = OneLineParser(prog="x")
+commands = parser.add_subparsers(dest="command", parser_class=OneLineParser)
+for name in ("noisy", "overflowing"):
+    commands.add_parser(name)
+sys.exit(run_command("x", parser, {"noisy": noisy, "overflowing": overflowing}, sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("command, status, stdout", [("noisy", 0, "the result\n"),
+                                                     ("overflowing", 2, "")])
+def test_native_prints_and_overflows_never_reach_standard_output(command, status, stdout):
+    """What LAPACK prints on file descriptor 1 is dropped; an overflow is one refusal line."""
+    done = subprocess.run([sys.executable, "-c", _NATIVE, command], capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120,
+                          check=False)
+    assert (done.returncode, done.stdout) == (status, stdout)
+    if status:
+        assert done.stderr.splitlines() == ["x: error: the input: the arithmetic failed (overflow "
+                                            "encountered in scalar multiply): the values' magnitudes"
+                                            " or their degeneracy leave no meaningful result"]
