@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from nlrdm.errors import NlrdmError, OptionError, RecordError
-from nlrdm.io.read import read_record
+from nlrdm.io.read import read_json, read_record
 from nlrdm.io.write import guard_output, json_text, write_json
 from nlrdm.model.settings import DEFAULT_SEED
 from nlrdm.nonlinear.library import EFFECTS, LIBRARIES
@@ -209,9 +209,7 @@ def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalR
 
 def _load_modal_model(path: str) -> ModalModel:
     from nlrdm.linear.modal import ModalModel
-    from nlrdm.model.equation import load_json
-
-    obj = load_json(path)
+    obj = read_json(path)
     try:
         model = ModalModel.from_dict(obj)
     except RecordError as error:
@@ -276,9 +274,9 @@ def _diagnosis_figures(report: DiagnosisReport, folder: str) -> tuple[str, ...]:
 
 
 def _load_equation(path: str) -> ModalEquation:
-    from nlrdm.model.equation import ModalEquation, load_json
+    from nlrdm.model.equation import ModalEquation
 
-    obj = load_json(path)
+    obj = read_json(path)
     try:
         equation = ModalEquation.from_dict(obj)
     except (RecordError, OptionError) as error:

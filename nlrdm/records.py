@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from nlrdm.errors import OptionError, RecordError
+from nlrdm.scale import check_scale
 
 MIN_SAMPLES = 32
 """Fewest time samples a record may have (a regression on a half split needs many more)."""
@@ -149,11 +150,7 @@ def _real(value: Any, key: str, source: str) -> np.ndarray:
     if array.dtype.kind not in "iuf":
         raise RecordError(f"{source}: '{key}' has dtype {array.dtype}, expected real numbers")
     array = array.astype(np.float64)
-    bad = np.flatnonzero(~np.isfinite(array.ravel()))
-    if bad.size:
-        where = np.unravel_index(bad[0], array.shape)
-        raise RecordError(f"{source}: '{key}' is {array[where]} at index "
-                          f"{tuple(int(i) for i in where)}")
+    check_scale(array, key, source)
     array.setflags(write=False)
     return array
 

@@ -49,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from nlrdm.errors import MissingDependencyError, NlrdmError, RecordError
+from nlrdm.io.budget import MAX_INTEGER_DIGITS, quoted
 
 METADATA_KEYS = {"shaker_sensor": int, "mass": float, "mode": int}
 _COLUMN_KINDS = {"force": "force", "f": "force", "accel": "accel", "a": "accel",
@@ -141,8 +142,11 @@ def _metadata(lines: list[str], source: str) -> dict[str, np.ndarray]:
             continue
         key, _, value = stripped[1:].partition(":")
         key = key.strip().lower()
-        if key in METADATA_KEYS:
-            found[key] = _numbers(value, key, METADATA_KEYS[key], source)
+        if key not in METADATA_KEYS:
+            continue
+        if key in found:  # two values for one key contradict each other, or are one too many
+            raise RecordError(f"{source}: metadata '{key}' is given twice")
+        found[key] = _numbers(value, key, METADATA_KEYS[key], source)
     return found
 
 
@@ -150,11 +154,14 @@ def _numbers(text: str, key: str, kind: type, source: str) -> np.ndarray:
     words = text.replace(",", " ").split()
     if not words:
         raise RecordError(f"{source}: metadata '{key}' has no value")
+    too_long = [word for word in words if kind is int and len(word) > MAX_INTEGER_DIGITS]
     try:
+        if too_long:
+            raise ValueError(too_long[0])
         return np.array([kind(word) for word in words])
     except ValueError:
         raise RecordError(f"{source}: metadata '{key}' is not a list of {kind.__name__}s: "
-                          f"{text.strip()!r}") from None
+                          f"{quoted(text.strip())}") from None
 
 
 def _delimiter(header: str) -> str:

@@ -10,7 +10,9 @@ file in the same folder, fsync, then ``os.replace``; a reader never sees half a 
 
 from __future__ import annotations
 
+import json
 import os
+import re
 import zipfile
 import zlib
 from collections.abc import Sequence
@@ -20,6 +22,14 @@ from typing import Any
 import numpy as np
 
 from nlrdm.errors import OptionError, RecordError
+from nlrdm.io.budget import (
+    MAX_INTEGER_DIGITS,
+    MAX_JSON_BYTES,
+    MAX_JSON_DEPTH,
+    MAX_TEXT_BYTES,
+    check_size,
+    quoted,
+)
 from nlrdm.io.formats import read_csv, read_uff
 from nlrdm.records import (
     MODAL_KEYS,
@@ -30,16 +40,83 @@ from nlrdm.records import (
     regular_time,
 )
 
-__all__ = ["ModalRecord", "PhysicalRecord", "file_format", "kind_of", "read_modal", "read_physical",
-           "read_record"]
+__all__ = ["ModalRecord", "PhysicalRecord", "file_format", "kind_of", "read_json", "read_modal",
+           "read_physical", "read_record"]
 
 PathLike = str | os.PathLike
 
 
+# ---------------------------------------------------------------------------- JSON
 
 
+def read_json(path: PathLike) -> Any:
+    """Read a JSON file (modal model, modal equation) within the budgets of :mod:`nlrdm.io.budget`.
 
-# ---------------------------------------------------------------------------- reading
+    Parameters
+    ----------
+    path : str or PathLike
+        The file.
+
+    Returns
+    -------
+    Any
+        The parsed value: numbers are finite floats and integers of at most MAX_INTEGER_DIGITS
+        digits.
+
+    Raises
+    ------
+    RecordError
+        Naming the file: missing, larger than MAX_JSON_BYTES, not UTF-8, nested deeper than
+        MAX_JSON_DEPTH, not JSON, or holding ``NaN``, ``Infinity``, an overflowing number or an
+        integer of too many digits.
+    """
+    path = Path(path)
+    _check_file(path, "JSON file")
+    check_size(path, MAX_JSON_BYTES)
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except OSError as err:
+        raise RecordError(f"{path}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise RecordError(f"{path}: not a JSON file (not UTF-8 at byte {err.start})") from None
+    depth = _json_depth(text)
+    if depth > MAX_JSON_DEPTH:
+        raise RecordError(f"{path}: JSON nested {depth} deep, more than {MAX_JSON_DEPTH}")
+    try:
+        return json.loads(text, parse_int=lambda word: _json_integer(word, path),
+                          parse_float=lambda word: _json_float(word, path),
+                          parse_constant=lambda word: _json_float(word, path))
+    except json.JSONDecodeError as err:
+        raise RecordError(f"{path}: not a JSON file ({err.msg} at line {err.lineno} column "
+                          f"{err.colno})") from None
+
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def _json_depth(text: str) -> int:
+    """Deepest nesting of arrays and objects in JSON text (brackets inside strings ignored)."""
+    brackets = np.frombuffer(_JSON_STRING.sub("", text).encode(), dtype=np.uint8)
+    step = np.isin(brackets, (ord("["), ord("{"))).astype(np.int64)
+    step -= np.isin(brackets, (ord("]"), ord("}")))
+    return int(np.cumsum(step).max(initial=0))
+
+
+def _json_integer(word: str, path: Path) -> int:
+    if len(word.lstrip("-")) > MAX_INTEGER_DIGITS:
+        raise RecordError(f"{path}: an integer of {len(word.lstrip('-'))} digits, more than "
+                          f"{MAX_INTEGER_DIGITS}")
+    return int(word)
+
+
+def _json_float(word: str, path: Path) -> float:
+    value = float(word)
+    if not np.isfinite(value):
+        raise RecordError(f"{path}: the number {quoted(word)} is not a finite float64")
+    return value
+
+
+# ---------------------------------------------------------------------------- records
 
 
 def kind_of(path: PathLike) -> str:
@@ -204,9 +281,9 @@ def file_format(path: Path) -> str:
     return known[suffix]
 
 
-def _check_file(path: Path) -> None:
+def _check_file(path: Path, what: str = "record file") -> None:
     if path.is_dir():
-        raise RecordError(f"{path}: is a directory, not a record file")
+        raise RecordError(f"{path}: is a directory, not a {what}")
     if not path.is_file():
         raise RecordError(f"{path}: no such file")
     if path.stat().st_size == 0:
@@ -219,6 +296,8 @@ def _raw_arrays(path: Path, collocate: bool) -> dict[str, Any]:
     try:
         if kind == "npz":
             return _load_npz(path)
+        if kind != "npz":
+            check_size(path, MAX_TEXT_BYTES)
         if kind == "csv":
             arrays = read_csv(path, str(path))
         else:

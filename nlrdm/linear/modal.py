@@ -14,7 +14,6 @@ its real part kept.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +25,12 @@ from nlrdm.io.write import write_json
 from nlrdm.linear.appropriation import force_pattern
 from nlrdm.linear.frf import FRF, TimeRecord, h1_frf
 from nlrdm.linear.polymax import pick_poles, stabilization_diagram
+from nlrdm.scale import check_scale
+
+_JSON_KEYS = {"freq_hz": "frequency_hz", "zeta": "damping_ratio", "modal_mass": "modal_mass",
+              "shapes": "shape", "shapes_at_shakers": "shape_at_shakers",
+              "appropriation": "appropriation"}
+"""Attribute of :class:`ModalModel` -> its key per mode in the JSON file (DESIGN.md)."""
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,8 @@ class ModalModel:
         for name in ("shapes", "shapes_at_shakers", "appropriation"):
             if np.asarray(getattr(self, name)).ndim != 2 or getattr(self, name).shape[1] != n:
                 raise RecordError(f"modal model: {name} must have {n} columns")
+        for name, key in _JSON_KEYS.items():
+            check_scale(getattr(self, name), key, "modal model")
         bad = np.flatnonzero(~(np.asarray(self.modal_mass, dtype=float) > 0))
         if bad.size:
             raise RecordError(f"modal model: 'modal_mass' of mode {bad[0] + 1} is "
@@ -118,10 +125,9 @@ class ModalModel:
     @classmethod
     def load(cls, path: str | Path) -> ModalModel:
         """Read a modal model JSON file."""
-        try:
-            return cls.from_dict(json.loads(Path(path).read_text()))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise RecordError(f"cannot read modal model {path}: {exc}") from exc
+        from nlrdm.io.read import read_json
+
+        return cls.from_dict(read_json(path))
 
 
 @dataclass(frozen=True)

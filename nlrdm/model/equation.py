@@ -11,7 +11,6 @@ under any modal forcing.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -21,6 +20,11 @@ import numpy as np
 from nlrdm.errors import OptionError, RecordError
 from nlrdm.model.settings import Settings
 from nlrdm.model.terms import TermCode, encode, parse_term
+from nlrdm.scale import check_scale
+
+MAX_COEFFICIENT = 1e100
+"""Largest magnitude of a term's coefficient: a cubic term of micro-metre motion has a large
+coefficient, and its product with the term (a force) is what the arithmetic must hold."""
 
 
 @dataclass(frozen=True)
@@ -62,10 +66,11 @@ class ModalEquation:
     def __post_init__(self) -> None:
         if not self.mass > 0.0:
             raise OptionError(f"mode {self.mode}: modal mass must be positive, got {self.mass}")
-        numbers = {"mass": self.mass, "c": self.c, "k": self.k, **self.terms}
-        bad = [name for name, value in numbers.items() if not np.isfinite(value)]
-        if bad:
-            raise RecordError(f"mode {self.mode}: the coefficient of {bad[0]} is {numbers[bad[0]]}")
+        for name, value in {"mass": self.mass, "c": self.c, "k": self.k}.items():
+            check_scale(value, name, f"mode {self.mode}")
+        for name, value in self.terms.items():  # k / p^2 of micro-metre motion is large
+            check_scale(value, f"coefficient of {name}", f"mode {self.mode}",
+                        high=MAX_COEFFICIENT, low=0.0)
         for name in (*self.terms, *self.library):
             if not isinstance(name, str):
                 raise RecordError(f"mode {self.mode}: the term {name!r} is not a term name")
@@ -214,14 +219,7 @@ class ExtendedModalModel:
     @classmethod
     def load(cls, path: str | Path) -> ExtendedModalModel:
         """Read a model written by :meth:`save`."""
-        return cls.from_dict(load_json(path))
+        from nlrdm.io.read import read_json
 
+        return cls.from_dict(read_json(path))
 
-def load_json(path: str | Path) -> dict:
-    """Read a JSON file; RecordError for a missing or malformed file."""
-    try:
-        return json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as bad:
-        raise RecordError(f"{path}: not a JSON file ({bad.__class__.__name__})") from None

@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from nlrdm.errors import OptionError
+from nlrdm.scale import check_scale
 
 #: Factor kinds; the index is the kind's code in compiled evaluation.
 KINDS = ("p", "v", "absp", "absv", "sign", "tanh", "gap")
@@ -61,6 +62,8 @@ class Factor:
         if needs_param and not self.param > 0.0:
             raise OptionError(
                 f"a {self.kind!r} factor needs a positive parameter, got {self.param}")
+        if needs_param:
+            check_scale(self.param, "parameter", f"a {self.kind!r} factor", error=OptionError)
         object.__setattr__(self, "param", float(f"{self.param:.6g}") if needs_param else 0.0)
 
     @property
