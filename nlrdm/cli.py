@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import dataclasses
+import math
 import os
 import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -31,10 +32,11 @@ if TYPE_CHECKING:  # the command line imports the heavy modules only when a comm
     from nlrdm.diagnosis.suspects import DiagnosisReport
     from nlrdm.linear.modal import ModalModel
     from nlrdm.model.equation import ModalEquation
-    from nlrdm.model.settings import Settings
     from nlrdm.nonlinear.identify import Identification
 
 EXIT_USER_ERROR = 2
+MASS_RTOL = 1e-6
+"""Relative difference beyond which a model's modal mass contradicts its record's."""
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -174,6 +176,8 @@ def _modal(args: argparse.Namespace) -> str:
     if args.out:
         guard_output(args.out, args.records)
     records = [read_record(path, kind="physical") for path in args.records]
+    for record in records if args.band else ():
+        check_band(record, tuple(args.band))
     model = estimate_modal_model(records, band_hz=tuple(args.band) if args.band else None,
                                  n_modes=args.modes)
     if args.out:
@@ -189,15 +193,15 @@ def _warn_if_ringing(path: str, record: ModalRecord) -> None:
 
 
 def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
-    """A modal record from the file, transforming a physical one with the modal model."""
+    """A modal record from the file, transforming a physical one with the modal model.
+
+    `mode` is the appropriated mode of a physical record; a modal record says its own.
+    """
     from nlrdm.nonlinear.transform import to_modal
 
     record = read_record(path)
     if isinstance(record, ModalRecord):
-        if mode is None:
-            return record
-        check_modes(record, [mode])
-        return dataclasses.replace(record, mode=mode)
+        return record
     if modal_path is None:
         raise OptionError(f"{path} is a physical record: give the modal model with --modal")
     if mode is None:
@@ -209,6 +213,7 @@ def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalR
 
 def _load_modal_model(path: str) -> ModalModel:
     from nlrdm.linear.modal import ModalModel
+
     obj = read_json(path)
     try:
         model = ModalModel.from_dict(obj)
@@ -224,6 +229,9 @@ def _identify(args: argparse.Namespace) -> str:
     if args.out:
         guard_output(args.out, inputs)
     record = _modal_record(args.record, args.modal, args.mode)
+    if args.mode is not None and args.mode != record.mode:  # --mode overrides the file's mode
+        check_modes(record, [args.mode])
+        record = dataclasses.replace(record, mode=args.mode)
     result = identify(record, library=args.library, add=args.add, modes=args.modes,
                       seed=args.seed, band_hz=tuple(args.band) if args.band else None,
                       split=args.split, select=args.select)
@@ -256,7 +264,7 @@ def _diagnose(args: argparse.Namespace) -> str:
         guard_output(args.plots, inputs)
     equation = _load_equation(args.model)
     record = _modal_record(args.record, args.modal, equation.mode)
-    _check_model_settings(args.model, equation.settings, record)
+    _check_model_fits(args.model, equation, record)
     _warn_if_ringing(args.record, record)
     report = diagnose(record, equation, seed=args.seed)
     if args.plots:
@@ -284,12 +292,23 @@ def _load_equation(path: str) -> ModalEquation:
     return equation
 
 
-def _check_model_settings(path: str, settings: Settings | None, record: ModalRecord) -> None:
-    """The settings a model file records must fit the record the diagnosis reads."""
-    if settings is None:
+def _check_model_fits(path: str, equation: ModalEquation, record: ModalRecord) -> None:
+    """A model file and the record it is diagnosed on must not contradict each other.
+
+    They must speak of the same appropriated mode with the same modal mass (the scaling of the
+    modal coordinates), and the settings the model records must fit the record.
+    """
+    if equation.mode != record.mode:
+        raise RecordError(f"{path}: a model of mode {equation.mode}, but {record.source} is a "
+                          f"burst appropriated at mode {record.mode}")
+    mass = float(record.mass[record.mode - 1])
+    if not math.isclose(equation.mass, mass, rel_tol=MASS_RTOL):
+        raise RecordError(f"{path}: modal mass {equation.mass:.6g} kg of mode {equation.mode}, "
+                          f"but {record.source} says {mass:.6g} kg")
+    if equation.settings is None:
         return
-    check_band(record, settings.band_hz)
-    check_modes(record, settings.modes, f"{path}: 'modes'")
+    check_band(record, equation.settings.band_hz)
+    check_modes(record, equation.settings.modes, f"{path}: 'modes'")
 
 
 if __name__ == "__main__":  # pragma: no cover

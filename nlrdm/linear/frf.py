@@ -9,6 +9,7 @@ into overlapping, windowed segments.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -17,6 +18,10 @@ import numpy as np
 from scipy.signal import get_window
 
 from nlrdm.errors import OptionError, RecordError
+
+DEAD_CHANNEL_FLOOR = 1e-6
+"""Standard deviation, relative to the channel's largest over the records, below which a channel
+of one record is dead."""
 
 
 class TimeRecord(Protocol):
@@ -91,7 +96,12 @@ def h1_frf(records: Sequence[TimeRecord], nfft: int | None = None, window: str =
     gff, gxf, gxx, count = _accumulate_spectra(records, n_seg, w, overlap)
     if count < gff.shape[1]:
         raise RecordError(f"{count} segments for {gff.shape[1]} shakers: H1 needs at least as many")
-    H = np.linalg.solve(gff.transpose(0, 2, 1), gxf.transpose(0, 2, 1)).transpose(0, 2, 1)
+    try:
+        H = np.linalg.solve(gff.transpose(0, 2, 1), gxf.transpose(0, 2, 1)).transpose(0, 2, 1)
+    except np.linalg.LinAlgError:
+        raise RecordError("the shaker forces are not independent over the records (one signal "
+                          "on two shakers, or a record given twice): H1 cannot separate them"
+                          ) from None
     explained = np.einsum("fos,fos->fo", H, np.conj(gxf)).real
     coherence = np.clip(explained / np.maximum(gxx, np.finfo(float).tiny), 0.0, 1.0)
     freq = np.fft.rfftfreq(n_seg, dt)
@@ -138,4 +148,39 @@ def _check_records(records: Sequence[TimeRecord]) -> float:
     shapes = {(r.force.shape[1], r.accel.shape[1]) for r in records}
     if len(shapes) != 1:
         raise RecordError(f"records have different (shakers, sensors) counts {sorted(shapes)}")
+    _check_distinct(records)
+    for key, channel in (("force", "shaker"), ("accel", "sensor")):
+        _check_alive(records, key, channel)
     return dts[0]
+
+
+def _name(record: TimeRecord, k: int) -> str:
+    return getattr(record, "source", f"record {k}")
+
+
+def _check_distinct(records: Sequence[TimeRecord]) -> None:
+    """Refuse a record given twice: averaged twice, it only pretends to more averages."""
+    seen: dict[bytes, int] = {}
+    for k, rec in enumerate(records):
+        digest = hashlib.sha256(np.ascontiguousarray(rec.force).tobytes()
+                                + np.ascontiguousarray(rec.accel).tobytes()).digest()
+        if digest in seen:
+            first = seen[digest]
+            raise RecordError(f"{_name(rec, k)}: the same record as {_name(records[first], first)}"
+                              " (given twice?): give each record once")
+        seen[digest] = k
+
+
+def _check_alive(records: Sequence[TimeRecord], key: str, channel: str,
+                 floor: float = DEAD_CHANNEL_FLOOR) -> None:
+    """Refuse a channel that is dead in one record and alive in another.
+
+    A channel whose standard deviation is below `floor` times its largest over the records is
+    dead there (a broken cable): averaged with the others, it biases the FRFs of every mode.
+    """
+    level = np.array([np.std(getattr(rec, key), axis=0) for rec in records])   # (K, channels)
+    dead = level <= floor * level.max(axis=0)
+    k, c = np.unravel_index(np.argmax(dead & ~dead.all(axis=0)), dead.shape)
+    if dead[k, c] and not dead[:, c].all():
+        raise RecordError(f"{_name(records[k], int(k))}: {channel} {key}[:, {c}] is dead (zero or "
+                          f"constant) while the other records measure it")

@@ -298,8 +298,10 @@ def modal_model_from_frf(frf: FRF, shaker_sensor: np.ndarray,
     ``n_modes`` the lowest ``n_modes`` of the remaining modes are kept.
     """
     band = excited_band(frf) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
-    if not 0 < band[0] < band[1]:
-        raise OptionError(f"band {band_hz} Hz must satisfy 0 < low < high")
+    nyquist = frf.freq_hz[-1]
+    if not 0 < band[0] < band[1] <= nyquist:
+        raise OptionError(f"band {band[0]:.6g}-{band[1]:.6g} Hz must satisfy 0 < low < high <= "
+                          f"{nyquist:.6g} Hz (the highest line: Nyquist)")
     if n_modes is not None and n_modes < 1:
         raise OptionError(f"n_modes {n_modes} must be at least 1")
     picked = pick_poles(stabilization_diagram(frf, band, max_order))
