@@ -116,7 +116,7 @@ IDENTIFY_CASES = [
     ("missing", "no such file"),
     ("empty", "empty file"),
     ("text", "not an .npz archive"),
-    ("no_keys", "neither a physical record"),
+    ("no_keys", "unexpected key 'x'"),
     ("missing_key", "missing key 'accel'"),
     ("nan", "'accel' is nan at index (100, 0)"),
     ("inf", "'force' is inf at index (7, 0)"),

@@ -21,6 +21,8 @@ MAX_TEXT_BYTES = 512 * 2**20
 """Largest CSV or UFF file."""
 MAX_RECORD_BYTES = 2 * 2**30
 """Largest total of the arrays of one ``.npz`` record, decompressed."""
+MAX_NPY_HEADER = 10_000
+"""Longest ``.npy`` header of an array in an ``.npz`` record (numpy's own default limit)."""
 MAX_MESSAGE_VALUE = 60
 """Longest quotation of a file's text in a message (a message stays one short line)."""
 

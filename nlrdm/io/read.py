@@ -13,8 +13,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import zipfile
-import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -31,6 +29,7 @@ from nlrdm.io.budget import (
     quoted,
 )
 from nlrdm.io.formats import read_csv, read_uff
+from nlrdm.io.npz import read_npz
 from nlrdm.records import (
     MODAL_KEYS,
     MODAL_OPTIONAL_KEYS,
@@ -295,7 +294,7 @@ def _raw_arrays(path: Path, collocate: bool) -> dict[str, Any]:
     _check_file(path)
     try:
         if kind == "npz":
-            return _load_npz(path)
+            return read_npz(path)
         if kind != "npz":
             check_size(path, MAX_TEXT_BYTES)
         if kind == "csv":
@@ -306,39 +305,3 @@ def _raw_arrays(path: Path, collocate: bool) -> dict[str, Any]:
         raise RecordError(f"{path}: cannot read ({err.strerror})") from None
     arrays["t"] = regular_time(arrays["t"], str(path))
     return arrays
-
-
-# Everything np.load and zipfile raise on a damaged archive; MemoryError when a corrupt header
-# announces a gigantic array.
-_NPZ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error,
-               NotImplementedError, MemoryError, KeyError)
-
-
-def _load_npz(path: Path) -> dict[str, np.ndarray]:
-    with open(path, "rb") as handle:  # np.load leaves a path open when the archive is damaged
-        start = handle.read(6)
-        handle.seek(0)
-        if start.startswith(b"\x93NUMPY"):
-            raise RecordError(f"{path}: a single .npy array, not an .npz archive of named arrays")
-        if not start.startswith((b"PK\x03\x04", b"PK\x05\x06")):
-            raise RecordError(f"{path}: not an .npz archive (no zip signature at the start)")
-        try:
-            data = np.load(handle, allow_pickle=False)
-        except _NPZ_ERRORS as err:
-            raise RecordError(f"{path}: not a readable .npz archive ({_reason(err)})") from None
-        with data:
-            return {key: _npz_member(data, key, path) for key in data.files}
-
-
-def _npz_member(data: np.lib.npyio.NpzFile, key: str, path: Path) -> np.ndarray:
-    try:
-        return data[key]
-    except _NPZ_ERRORS as err:
-        raise RecordError(f"{path}: key '{key}' cannot be read ({_reason(err)})") from None
-
-
-def _reason(err: BaseException) -> str:
-    text = str(err).strip()
-    return text.splitlines()[0] if text else type(err).__name__
-
-
