@@ -21,7 +21,7 @@ import numpy as np
 
 from nlrdm.errors import NlrdmError, OptionError, RecordError
 from nlrdm.io.read import read_json, read_record
-from nlrdm.io.write import guard_output, json_text, write_json
+from nlrdm.io.write import guard_output, json_text, plan_outputs, staged_folder, write_json
 from nlrdm.model.settings import DEFAULT_SEED
 from nlrdm.nonlinear.library import EFFECTS, LIBRARIES
 from nlrdm.nonlinear.regression import SPLITS
@@ -260,25 +260,37 @@ def _diagnose(args: argparse.Namespace) -> str:
     from nlrdm.diagnosis.suspects import diagnose
 
     inputs = [args.record, args.model] + ([args.modal] if args.modal else [])
-    if args.plots:
-        guard_output(args.plots, inputs)
+    figures = _plan_figures(args.plots, inputs) if args.plots else ()
     equation = _load_equation(args.model)
     record = _modal_record(args.record, args.modal, equation.mode)
     _check_model_fits(args.model, equation, record)
     _warn_if_ringing(args.record, record)
     report = diagnose(record, equation, seed=args.seed)
     if args.plots:
-        report = dataclasses.replace(report, figures=_diagnosis_figures(report, args.plots))
+        drawn = _diagnosis_figures(report, args.plots, figures, inputs)
+        report = dataclasses.replace(report, figures=drawn)
     return _output(args, report.to_dict(), report.summary())
 
 
-def _diagnosis_figures(report: DiagnosisReport, folder: str) -> tuple[str, ...]:
+def _plan_figures(folder: str, inputs: Sequence[str]) -> tuple[str, ...]:
+    """The names of the diagnosis figures, their paths checked before any work."""
     import matplotlib
 
     matplotlib.use("Agg")  # files only: no display is needed or wanted
+    from nlrdm.plotting.diagnosis import DIAGNOSIS_FIGURES
+
+    plan_outputs(folder, DIAGNOSIS_FIGURES, inputs)
+    return DIAGNOSIS_FIGURES
+
+
+def _diagnosis_figures(report: DiagnosisReport, folder: str, names: Sequence[str],
+                       inputs: Sequence[str]) -> tuple[str, ...]:
+    """Every figure of the diagnosis into `folder`, all written or none."""
     from nlrdm.plotting.diagnosis import diagnosis_figures
 
-    return tuple(str(path) for path in diagnosis_figures(report, Path(folder)))
+    with staged_folder(folder, names, inputs) as stage:
+        drawn = diagnosis_figures(report, stage)
+    return tuple(str(Path(folder) / path.name) for path in drawn)
 
 
 def _load_equation(path: str) -> ModalEquation:

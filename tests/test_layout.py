@@ -14,7 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 STAGES = (
-    ("nlrdm.errors", "nlrdm.records", "nlrdm.metrics"),
+    ("nlrdm.errors", "nlrdm.scale", "nlrdm.records", "nlrdm.metrics"),
     ("nlrdm.io",),
     ("nlrdm.linear",),
     ("nlrdm.model",),

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+import nlrdm.io.budget as budget
 from nlrdm.errors import RecordError
-from nlrdm.io import budget
 from nlrdm.records import MODAL_KEYS, MODAL_OPTIONAL_KEYS, PHYSICAL_KEYS
 
 RECORD_KEYS = tuple(dict.fromkeys((*PHYSICAL_KEYS, *MODAL_KEYS, *MODAL_OPTIONAL_KEYS)))

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import stat
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -29,14 +31,39 @@ PathLike = str | os.PathLike
 
 
 def guard_output(out: PathLike, inputs: Iterable[PathLike]) -> None:
-    """Refuse an output path that is one of the inputs (same file, however it is spelled).
+    """Check an output path before any work: writable, not an input, nothing but a file there.
 
     Raises
     ------
     OptionError
-        If `out` is any of `inputs`.
+        If `out` is any of `inputs` (however it is spelled), exists as anything but a regular
+        file (a symbolic link, a folder, a device), or its folder is missing or not writable.
     """
     out = Path(out)
+    _not_an_input(out, inputs)
+    _check_replaceable(out)
+    _check_folder(out, out.parent)
+
+
+def plan_outputs(folder: PathLike, names: Sequence[str], inputs: Iterable[PathLike]) -> list[Path]:
+    """Check the files `names` of an output folder (:func:`guard_output` each); their paths.
+
+    The folder need not exist yet (:func:`staged_folder` creates it): its nearest existing
+    ancestor must be a writable folder.
+    """
+    folder = Path(folder)
+    inputs = list(inputs)
+    _not_an_input(folder, inputs)
+    _check_folder(folder, _nearest_existing(folder))
+    targets = [folder / name for name in names]
+    for target in targets:
+        _not_an_input(target, inputs)
+        _check_replaceable(target)
+    return targets
+
+
+def _not_an_input(out: Path, inputs: Iterable[PathLike]) -> None:
+    """Refuse `out` if it is one of `inputs`, however either is spelled (links followed)."""
     for given in inputs:
         given = Path(given)
         same = (os.path.samefile(out, given) if out.exists() and given.exists()
@@ -46,14 +73,76 @@ def guard_output(out: PathLike, inputs: Iterable[PathLike]) -> None:
 
 
 @contextmanager
+def staged_folder(folder: PathLike, names: Sequence[str],
+                  inputs: Iterable[PathLike] = ()) -> Iterator[Path]:
+    """Yield an empty folder to write the files `names` into; they land in `folder` as a set.
+
+    On success every file written replaces its namesake in `folder` (created if missing); if
+    anything fails before, none of them is left anywhere. The staging folder is a hidden one on
+    the same file system, so the moves are renames.
+
+    Raises
+    ------
+    OptionError
+        As :func:`plan_outputs`, or if a file other than `names` was written.
+    """
+    folder = Path(folder)
+    plan_outputs(folder, names, inputs)
+    try:
+        stage = Path(tempfile.mkdtemp(prefix=".nlrdm-", suffix=".tmp",
+                                      dir=_nearest_existing(folder)))
+    except OSError as err:
+        raise OptionError(f"{folder}: cannot write ({err.strerror})") from None
+    try:
+        yield stage
+        written = sorted(stage.iterdir())
+        unplanned = [path.name for path in written if path.name not in names]
+        if unplanned:
+            raise OptionError(f"{folder}: {unplanned[0]!r} was not planned as an output")
+        folder.mkdir(parents=True, exist_ok=True)
+        for path in written:
+            _commit(path, folder / path.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _nearest_existing(path: Path) -> Path:
+    while not os.path.lexists(path) and path != path.parent:
+        path = path.parent
+    return path
+
+
+def _check_folder(out: Path, folder: Path) -> None:
+    if not folder.is_dir():
+        missing = "is not a folder" if os.path.lexists(folder) else "does not exist"
+        raise OptionError(f"{out}: folder '{folder}' {missing}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OptionError(f"{out}: folder '{folder}' is not writable")
+
+
+_ENTRY_KINDS = ((stat.S_ISLNK, "a symbolic link"), (stat.S_ISDIR, "a directory"),
+                (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                (stat.S_ISFIFO, "a named pipe"), (stat.S_ISSOCK, "a socket"))
+
+
+def _check_replaceable(path: Path) -> None:
+    """Refuse a path where something other than a regular file exists (checked, not followed)."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    except OSError as err:
+        raise OptionError(f"{path}: cannot check the output ({err.strerror})") from None
+    if not stat.S_ISREG(mode):
+        kind = next((name for test, name in _ENTRY_KINDS if test(mode)), "not a regular file")
+        raise OptionError(f"{path}: exists and is {kind}: refusing to replace it")
+
+
+@contextmanager
 def _atomic(path: PathLike, inputs: Iterable[PathLike]) -> Iterator[Path]:
     """Yield a temporary path next to `path`; on success fsync it and rename it onto `path`."""
     target = Path(path)
     guard_output(target, inputs)
-    if target.is_dir():
-        raise OptionError(f"{target}: is a directory")
-    if not target.parent.is_dir():
-        raise OptionError(f"{target}: folder '{target.parent}' does not exist")
     try:
         handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
                                         dir=target.parent)
@@ -69,6 +158,7 @@ def _atomic(path: PathLike, inputs: Iterable[PathLike]) -> Iterator[Path]:
 
 
 def _commit(temporary: Path, target: Path) -> None:
+    _check_replaceable(target)  # again: the work took time, and a link may have appeared
     try:
         with open(temporary, "rb+") as handle:
             os.fsync(handle.fileno())

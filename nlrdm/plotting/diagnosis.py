@@ -116,15 +116,21 @@ def suspects_figure(report: DiagnosisReport, path: Path) -> Path:
     return _save(fig, path)
 
 
+DIAGNOSIS_FIGURES = ("response.png", "residual_map.png", "residual_profiles.png", "suspects.png")
+"""File names of :func:`diagnosis_figures` (after the prefix); the last only with suspects."""
+
+
 def diagnosis_figures(report: DiagnosisReport, folder: Path, prefix: str = "") -> list[Path]:
     """Every figure of a diagnosis into ``folder``; returns their paths."""
     c = report.comparison
     mode_number = c.mode
-    paths = [response_figure(c, folder / f"{prefix}response.png", mode_number),
-             residual_map_figure(c, folder / f"{prefix}residual_map.png", mode_number),
-             profiles_figure(c, folder / f"{prefix}residual_profiles.png", mode_number)]
+    response, residual_map, profiles, suspects = (folder / f"{prefix}{name}"
+                                                  for name in DIAGNOSIS_FIGURES)
+    paths = [response_figure(c, response, mode_number),
+             residual_map_figure(c, residual_map, mode_number),
+             profiles_figure(c, profiles, mode_number)]
     if report.suspects:
-        paths.append(suspects_figure(report, folder / f"{prefix}suspects.png"))
+        paths.append(suspects_figure(report, suspects))
     return paths
 
 
