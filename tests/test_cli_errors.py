@@ -356,3 +356,109 @@ def test_native_prints_and_overflows_never_reach_standard_output(command, status
         assert done.stderr.splitlines() == ["x: error: the input: the arithmetic failed (overflow "
                                             "encountered in scalar multiply): the values' magnitudes"
                                             " or their degeneracy leave no meaningful result"]
+
+
+# ---------------------------------------------------------------------------- contradictions
+
+
+@pytest.fixture(scope="module")
+def chain_records(tmp_path_factory):
+    """Four burst-random records of the five-DOF chain (512 Hz), and one with a dead sensor."""
+    from tests.mdof_fixture import burst_records, chain
+
+    folder = tmp_path_factory.mktemp("chain")
+    paths = []
+    for k, record in enumerate(burst_records(chain(), n_records=4)):
+        accel = record.accel.copy()
+        if k == 2:
+            np.savez(folder / "dead.npz", t=record.t, force=record.force,
+                     accel=np.where(np.arange(accel.shape[1]) == 3, 0.0, accel),
+                     shaker_sensor=record.shaker_sensor)
+        np.savez(folder / f"r{k}.npz", t=record.t, force=record.force, accel=accel,
+                 shaker_sensor=record.shaker_sensor)
+        paths.append(str(folder / f"r{k}.npz"))
+    return paths, str(folder / "dead.npz")
+
+
+def test_modal_refuses_a_band_above_nyquist_a_record_twice_and_a_dead_sensor(chain_records, capsys,
+                                                                              tmp_path):
+    paths, dead = chain_records
+    inputs = Path(paths[0]).parent
+    _refused(["modal", *paths[:2], "--band", "5", "1000", "--json"], capsys,
+             f"{paths[0]}: band 5-1000 Hz must satisfy 0 < low < high <= 256 Hz", inputs, tmp_path)
+    _refused(["modal", paths[0], paths[1], paths[0], "--json"], capsys,
+             f"{paths[0]}: the same record as {paths[0]}", inputs, tmp_path)
+    _refused(["modal", paths[0], paths[1], dead, paths[3], "--json"], capsys,
+             f"{dead}: sensor accel[:, 3] is dead", inputs, tmp_path)
+
+
+@pytest.mark.parametrize("change, message", [({"mode": 2, "mass": 2.36}, "a model of mode 2"),
+                                             ({"mass": 3.0}, "modal mass 3 kg of mode 1")])
+def test_diagnose_refuses_a_model_contradicting_its_record(change, message, files, model_json,
+                                                           capsys, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("contradicting")
+    bad = folder / "model.json"
+    bad.write_text(json.dumps({**json.loads(model_json.read_text()), **change}))
+    line = _refused(["diagnose", str(files["good"]), "--model", str(bad), "--json"], capsys,
+                    message, folder, tmp_path_factory.mktemp("nothing"))
+    assert str(files["good"]) in line
+
+
+def test_csv_metadata_given_twice_is_refused(files, capsys, tmp_path):
+    from nlrdm.io.write import write_modal
+    from nlrdm.records import ModalRecord
+
+    good = {key: value for key, value in np.load(files["good"]).items()}
+    folder = tmp_path / "in"
+    folder.mkdir()
+    write_modal(folder / "r.csv", ModalRecord(**good))
+    lines = (folder / "r.csv").read_text().splitlines()
+    (folder / "r.csv").write_text("\n".join([*lines[:2], "# mode: 2", *lines[2:]]) + "\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    _refused(["identify", str(folder / "r.csv"), "--json"], capsys, "metadata 'mode' is given twice",
+             folder, out)
+
+
+# ---------------------------------------------------------------------------- outputs
+
+
+def test_an_output_that_is_not_a_regular_file_is_never_replaced(files, capsys, tmp_path):
+    target = tmp_path / "target.json"
+    target.write_text("keep me")
+    (tmp_path / "link.json").symlink_to(target)
+    (tmp_path / "folder.json").mkdir()
+    for out, kind in ((tmp_path / "link.json", "a symbolic link"), ("/dev/null", "a character device"),
+                      (tmp_path / "folder.json", "a directory")):
+        before = _snapshot(tmp_path)
+        status = main(["identify", str(files["good"]), "--modes", "1,2", "--out", str(out)])
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert status == 2 and lines == [f"nlrdm: error: {out}: exists and is {kind}: refusing to "
+                                         "replace it"]
+        assert _snapshot(tmp_path) == before and target.read_text() == "keep me"
+
+
+def test_diagnose_figures_never_overwrite_an_input_and_land_as_a_set(files, model_json, capsys,
+                                                                      tmp_path, monkeypatch):
+    figs = tmp_path / "figs"
+    figs.mkdir()
+    (figs / "response.png").write_bytes(model_json.read_bytes())
+    _refused(["diagnose", str(files["good"]), "--model", str(figs / "response.png"), "--plots",
+              str(figs), "--json"], capsys, "is the input", figs, _empty(tmp_path))
+    from nlrdm.plotting import diagnosis as plotting
+
+    def fail(*args):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(plotting, "profiles_figure", fail)  # the third of the figures
+    out = tmp_path / "new"
+    status = main(["diagnose", str(files["good"]), "--model", str(model_json), "--plots", str(out)])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and lines == [f"nlrdm: error: {out}: cannot write (No space left on device)"]
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["empty", "figs"]
+
+
+def _empty(tmp_path: Path) -> Path:
+    folder = tmp_path / "empty"
+    folder.mkdir(exist_ok=True)
+    return folder

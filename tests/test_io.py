@@ -533,3 +533,98 @@ def test_csv_like_text_gives_a_record_or_a_record_error(tmp_path, header, rows, 
     path = tmp_path / "fuzz.csv"
     path.write_text(meta + "\n".join(lines) + "\n")
     _read_or_record_error(path)
+
+
+# ---------------------------------------------------------------------------- budgets
+
+import io as _bytes_io  # noqa: E402
+import json  # noqa: E402
+import zipfile  # noqa: E402
+
+from nlrdm.io import budget  # noqa: E402
+from nlrdm.io.read import read_json  # noqa: E402
+
+HOSTILE = settings(derandomize=True, database=None, deadline=None,
+                   suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+JSON_TOKENS = st.one_of(
+    st.integers(1, 200_000).map(lambda depth: "[" * depth + "]" * depth),
+    st.integers(1, 20_000).map(lambda depth: '{"a": ' * depth + "1" + "}" * depth),
+    st.integers(1, 10_000).map(lambda digits: "-" * (digits % 2) + "7" * digits),
+    st.sampled_from(["NaN", "Infinity", "-Infinity", "1e999", "-1e400", "1e-400"]),
+    st.floats().map(lambda x: json.dumps(x)),
+    st.integers().map(str))
+"""JSON value texts: deep arrays and objects, huge integers, constants and overflowing numbers."""
+
+
+@HOSTILE
+@given(token=JSON_TOKENS)
+def test_any_json_value_is_read_within_budget_or_refused_naming_the_file(tmp_path, token):
+    path = tmp_path / "model.json"
+    path.write_text('{"mode": 1, "mass": ' + token + "}")
+    try:
+        value = read_json(path)["mass"]
+    except RecordError as error:
+        assert str(error).startswith(str(path)) and "\n" not in str(error)
+        assert len(str(error)) < 200 + len(str(path))
+    else:
+        json.dumps(value, allow_nan=False)  # every number finite (ValueError otherwise)
+
+
+def _npz_bytes(tmp_path: Path) -> bytes:
+    io.write_modal(tmp_path / "whole.npz", modal(n=64, with_states=False))
+    return (tmp_path / "whole.npz").read_bytes()
+
+
+@HOSTILE
+@given(data=st.data())
+def test_a_corrupted_npz_is_read_or_refused_naming_the_file(tmp_path, data):
+    """Bytes overwritten, cut or inserted anywhere in the zip (headers, directory, arrays)."""
+    good = bytearray(_npz_bytes(tmp_path))
+    at = data.draw(st.integers(0, len(good) - 1))
+    how = data.draw(st.sampled_from(["overwrite", "cut", "insert"]))
+    junk = data.draw(st.binary(min_size=1, max_size=8))
+    if how == "overwrite":
+        good[at:at + len(junk)] = junk
+    elif how == "cut":
+        del good[at:]
+    else:
+        good[at:at] = junk
+    path = tmp_path / "damaged.npz"
+    path.write_bytes(bytes(good))
+    try:
+        io.read_record(path)
+    except RecordError as error:
+        assert str(error).startswith(str(path)) and "\n" not in str(error)
+
+
+def _zip_member(archive: zipfile.ZipFile, key: str, shape: tuple[int, ...]) -> None:
+    with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
+        np.lib.format.write_array_header_1_0(member, {"descr": "<f8", "fortran_order": False,
+                                                      "shape": shape})
+        for _ in range(int(np.prod(shape)) // 2**17):
+            member.write(bytes(2**20))
+
+
+@settings(HOSTILE, max_examples=12)
+@given(key=st.sampled_from(["accel", "junk", "disp"]), megabytes=st.integers(2, 24))
+def test_a_decompression_bomb_is_refused_from_its_headers(tmp_path, monkeypatch, key, megabytes):
+    """A member inflating far beyond the budget (here 1 MiB) is refused before it inflates."""
+    monkeypatch.setattr(budget, "MAX_RECORD_BYTES", 2**20)
+    path = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, value in _arrays(modal(n=64, with_states=False)).items():
+            if name == key:
+                continue
+            buffer = _bytes_io.BytesIO()
+            np.lib.format.write_array(buffer, np.asarray(value))
+            archive.writestr(f"{name}.npy", buffer.getvalue())
+        _zip_member(archive, key, (megabytes * 2**17,))
+    assert path.stat().st_size < megabytes * 2**20 / 100  # compressed: a bomb
+    read = zipfile.ZipExtFile.read
+    inflated = []
+    monkeypatch.setattr(zipfile.ZipExtFile, "read",
+                        lambda self, n=-1: inflated.append(n) or read(self, n))
+    with pytest.raises(RecordError, match=f"^{path}: (unexpected key 'junk'|its arrays inflate)"):
+        io.read_record(path)
+    assert all(0 <= n <= budget.MAX_NPY_HEADER for n in inflated)  # headers only

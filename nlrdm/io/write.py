@@ -94,7 +94,10 @@ def staged_folder(folder: PathLike, names: Sequence[str],
     except OSError as err:
         raise OptionError(f"{folder}: cannot write ({err.strerror})") from None
     try:
-        yield stage
+        try:
+            yield stage
+        except OSError as err:  # a figure that cannot be drawn or saved: none of them lands
+            raise NlrdmError(f"{folder}: cannot write ({err.strerror or err})") from None
         written = sorted(stage.iterdir())
         unplanned = [path.name for path in written if path.name not in names]
         if unplanned:
