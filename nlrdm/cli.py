@@ -58,7 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     modal.add_argument("--json", action="store_true", help="print the model as JSON")
 
     identify = commands.add_parser("identify", help="nonlinear modal equation of one mode")
-    identify.add_argument("record", help="modal record, or physical record with --modal")
+    identify.add_argument("records", nargs="+", metavar="RECORD",
+                          help="modal records, or physical records with --modal; several records "
+                               "(e.g. levels) are fitted jointly by one equation")
     identify.add_argument("--modal", help="modal model (JSON from nlrdm modal) for a physical record")
     identify.add_argument("--mode", type=int, help="appropriated mode (1-based)")
     identify.add_argument("--library", default="cubic", choices=sorted(LIBRARIES))
@@ -225,21 +227,28 @@ def _load_modal_model(path: str) -> ModalModel:
 def _identify(args: argparse.Namespace) -> str:
     from nlrdm.nonlinear.identify import identify
 
-    inputs = [args.record] + ([args.modal] if args.modal else [])
+    inputs = [*args.records] + ([args.modal] if args.modal else [])
     if args.out:
         guard_output(args.out, inputs)
-    record = _modal_record(args.record, args.modal, args.mode)
-    if args.mode is not None and args.mode != record.mode:  # --mode overrides the file's mode
-        check_modes(record, [args.mode])
-        record = dataclasses.replace(record, mode=args.mode)
-    result = identify(record, library=args.library, add=args.add, modes=args.modes,
+    records = [_identified_record(path, args.modal, args.mode) for path in args.records]
+    result = identify(records, library=args.library, add=args.add, modes=args.modes,
                       seed=args.seed, band_hz=tuple(args.band) if args.band else None,
                       split=args.split, select=args.select)
-    _warn_if_ringing(args.record, record)  # after the checks, so that a refusal stays one line
+    for path, record in zip(args.records, records):  # after the checks: a refusal stays one line
+        _warn_if_ringing(path, record)
     payload = _identification_payload(result)
     if args.out:
         write_json(args.out, _identification_payload(result, timing=False))
     return _output(args, payload, result.equation.text() + "\n" + _scores(result.equation.validation))
+
+
+def _identified_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
+    """The modal record of one input; ``--mode`` overrides a modal file's own mode."""
+    record = _modal_record(path, modal_path, mode)
+    if mode is not None and mode != record.mode:
+        check_modes(record, [mode])
+        record = dataclasses.replace(record, mode=mode)
+    return record
 
 
 def _identification_payload(result: Identification, timing: bool = True) -> dict:
@@ -248,7 +257,8 @@ def _identification_payload(result: Identification, timing: bool = True) -> dict
     The model file (``timing=False``) leaves the search's wall-clock time out: the same command
     writes the same bytes on every run.
     """
-    return {**result.equation.to_dict(), "search": result.search.summary(timing)}
+    return {**result.equation.to_dict(), "search": result.search.summary(timing),
+            "records": [fit.to_dict() for fit in result.fits]}
 
 
 def _scores(validation: dict) -> str:

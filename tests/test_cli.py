@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 
 from nlrdm.cli import main
+from nlrdm.io.read import read_record
 from nlrdm.io.write import write_modal
 from nlrdm.linear.signals import burst_sine
 from nlrdm.model.terms import encode, parse_term
+from nlrdm.nonlinear.identify import identify
 from nlrdm.records import ModalRecord
 from nlrdm.simulation.rk4 import simulate_modal
 from tests.test_identify import _record
@@ -25,13 +27,25 @@ def modal_record(tmp_path_factory):
     return path
 
 
+def test_identify_fits_several_records_jointly_and_lists_them(modal_record, tmp_path, capsys):
+    louder = tmp_path / "louder.npz"
+    write_modal(louder, _record(amplitude=2.5, with_states=False, noise=0.005, seed=1))
+    assert main(["identify", str(modal_record), str(louder), "--modes", "1,2", "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert [r["source"] for r in printed["records"]] == [str(modal_record), str(louder)]
+    assert all(r["nmse_equation"] < 1.0 for r in printed["records"])
+    single = identify(read_record(louder), modes=(1, 2)).equation
+    assert printed["validity"]["p1"][1] >= single.validity["p1"][1]
+
+
 def test_identify_json_has_the_design_keys(modal_record, capsys, tmp_path):
     out = tmp_path / "model.json"
     assert main(["identify", str(modal_record), "--modes", "1,2", "--out", str(out), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     for key in ("mode", "mass", "c", "k", "terms", "effects", "library", "validation", "validity",
-                "search"):
+                "search", "records"):
         assert key in printed
+    assert [r["source"] for r in printed["records"]] == [str(modal_record)]
     assert set(printed["validation"]) >= {"nmse_equation", "nmse_simulation", "mse_paper"}
     assert printed["search"]["subsets"] == 2**4
     assert [b["size"] for b in printed["search"]["best_per_size"]] == [0, 1, 2, 3, 4]

@@ -116,3 +116,28 @@ def test_selection_by_windowed_simulation_and_block_split_keep_the_true_terms():
     assert all(e is not None for e in result.search.front_simulation)
     with pytest.raises(OptionError, match="unknown select"):
         identify(_record(), modes=(1, 2), select="energy")
+
+
+def test_levels_fitted_jointly_give_the_exact_equation_and_each_level_its_scores():
+    """Two drive levels, noise-free states: one equation with the truth's terms and coefficients;
+    the validity range spans both levels; each record keeps its own split and scores."""
+    low, high = _record(amplitude=0.7), _record(amplitude=2.0)
+    found = identify([low, high], modes=(1, 2))
+    equation = found.equation
+    assert set(equation.terms) == {"p1^3", "p1^2*p2"}
+    np.testing.assert_allclose(equation.terms["p1^3"], 3.4e8, rtol=1e-6)
+    np.testing.assert_allclose([equation.c, equation.k], [C[0], K[0]], rtol=1e-6)
+    alone = identify(high, modes=(1, 2)).equation
+    assert equation.validity["p1"][0] == alone.validity["p1"][0]
+    assert [f.problem.y.size for f in found.fits] == [
+        identify(r, modes=(1, 2)).problem.y.size for r in (low, high)]
+    assert found.problem.y.size == sum(f.problem.y.size for f in found.fits)
+    assert all(f.validation["nmse_equation"] < 1e-8 for f in found.fits)
+    assert equation.validation["nmse_simulation"] < 1e-3
+
+
+def test_records_of_different_modes_are_not_fitted_together():
+    other = _record()
+    other = ModalRecord(t=other.t, force=other.force, accel=other.accel, mass=MASS, mode=2)
+    with pytest.raises(OptionError, match="one mode per identification"):
+        identify([_record(), other], modes=(1, 2))
