@@ -7,18 +7,28 @@ used together: sysidentpy fits one series, so the candidate regressor matrix is 
 with sysidentpy's own builders and the levels' rows are stacked — no row mixes two levels' lags
 (:func:`fit_frols`). The same lags with ``degree=1`` are the linear ARX reference.
 
-Records are decimated first (:func:`study.f16.data.decimate`): the modes lie in 3-15 Hz, far
-below 400 Hz, and the lag window must span the slowest mode's period; models are estimated,
-run and scored at the decimated rate.
+Records are decimated first (:func:`study.f16.data.decimate`, 8x to 50 Hz): the modes lie in
+3-15 Hz, far below 400 Hz, and the lag window must span the slowest mode's period; models are
+estimated, run and scored at the decimated rate. With 12 lags at 50 Hz the linear ARX's poles
+are all stable on both excitations; 16 lags at 50 Hz, or any lag count at 40 Hz, gave unstable
+poles above the excited band, where the data do not constrain them. sysidentpy's input lags
+start at 1, but an accelerance has a direct term (acceleration follows force within the
+sample); the force is therefore led by one sample (:func:`prepare`), so ``x1(k-1)`` is f(k).
 
-Pipeline: levels → decimate → stacked regressors per sensor → FROLS (ERR order, BIC size) →
-least squares → free-run simulation from rest and one-step-ahead prediction on each test level.
+Pipeline: levels → decimate → lead the force → stacked regressors per sensor → FROLS (ERR
+order, BIC size) → least squares → free-run simulation from rest and one-step-ahead prediction
+on each test level.
+
+``python -m study.f16.narx [--data DIR] [--json]`` prints the NARX and ARX e_RMS table.
 """
 
 from __future__ import annotations
 
+import json
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from sysidentpy.basis_function import Polynomial
@@ -27,10 +37,19 @@ from sysidentpy.parameter_estimation import LeastSquares
 from sysidentpy.utils.display_results import results
 from sysidentpy.utils.information_matrix import build_lagged_matrix
 
-from nlrdm.errors import IdentificationError
+from nlrdm.cli import OneLineParser
+from nlrdm.errors import IdentificationError, NlrdmError
 from nlrdm.records import PhysicalRecord
-from study.f16.data import decimate
-from study.f16.evaluation import LevelScore, score_level
+from study.f16.data import (
+    DATA_ENV,
+    ESTIMATION_LEVELS,
+    TEST_LEVELS,
+    Excitation,
+    decimate,
+    find_data,
+    load_level,
+)
+from study.f16.evaluation import LevelScore, format_table, score_level
 
 DIVERGENCE_FACTOR = 100.0
 """A free run whose |acceleration| exceeds this many times the largest measured one diverged."""
@@ -55,9 +74,9 @@ class NarxSettings:
     """
 
     degree: int = 2
-    ylag: int = 16
-    xlag: int = 16
-    max_terms: int = 40
+    ylag: int = 12
+    xlag: int = 12
+    max_terms: int = 32
     info_criteria: str = "bic"
     decimation: int = 8
 
@@ -88,6 +107,20 @@ class SensorModel:
     terms: tuple[str, ...]
     coefficients: tuple[float, ...]
     err: tuple[float, ...]
+
+
+def prepare(record: PhysicalRecord, settings: NarxSettings) -> PhysicalRecord:
+    """A record as the models see it: decimated, and the force led by one sample.
+
+    Returns
+    -------
+    PhysicalRecord
+        N - 1 samples at ``settings.decimation`` times the step: ``force[k]`` is the force at
+        sample k + 1, ``accel[k]`` the accelerations at sample k (the last sample is dropped).
+    """
+    slow = decimate(record, settings.decimation)
+    return PhysicalRecord(t=slow.t[:-1], force=slow.force[1:], accel=slow.accel[:-1],
+                          shaker_sensor=slow.shaker_sensor, source=slow.source)
 
 
 def new_model(settings: NarxSettings) -> FROLS:
@@ -167,8 +200,7 @@ def fit_narx(estimation: Sequence[PhysicalRecord], settings: NarxSettings) -> li
     Parameters
     ----------
     estimation : sequence of PhysicalRecord
-        Estimation levels at the full rate (one shaker); decimated here by
-        ``settings.decimation``.
+        Estimation levels at the full rate (one shaker); prepared here (:func:`prepare`).
     settings : NarxSettings
 
     Returns
@@ -176,7 +208,7 @@ def fit_narx(estimation: Sequence[PhysicalRecord], settings: NarxSettings) -> li
     list of FROLS
         Index s models accelerometer s from the force.
     """
-    records = [decimate(record, settings.decimation) for record in estimation]
+    records = [prepare(record, settings) for record in estimation]
     n_sensors = records[0].accel.shape[1]
     return [fit_frols(new_model(settings),
                       [(r.force, r.accel[:, [s]]) for r in records]) for s in range(n_sensors)]
@@ -239,7 +271,7 @@ def predict_one_step(models: Sequence[FROLS], record: PhysicalRecord) -> np.ndar
 def score_narx(method: str, excitation: str, models: Sequence[FROLS],
                tests: dict[int, PhysicalRecord], settings: NarxSettings,
                bound: float) -> list[LevelScore]:
-    """Simulation and prediction e_RMS of fitted models on each test level (decimated here).
+    """Simulation and prediction e_RMS of fitted models on each test level (prepared here).
 
     Parameters
     ----------
@@ -260,9 +292,53 @@ def score_narx(method: str, excitation: str, models: Sequence[FROLS],
     """
     scores = []
     for level, full in tests.items():
-        test = decimate(full, settings.decimation)
+        test = prepare(full, settings)
         outputs = {"simulation": simulate(models, test.force, bound),
                    "prediction": predict_one_step(models, test)}
         scores += [score_level(method, excitation, level, kind, test, accel)
                    for kind, accel in outputs.items()]
     return scores
+
+
+def compare(folder: str | Path, excitation: Excitation, settings: NarxSettings) -> list[LevelScore]:
+    """The polynomial NARX and its linear ARX reference, estimated and scored on one excitation.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder of the benchmark's files.
+    excitation : {"multisine", "sweep"}
+    settings : NarxSettings
+        The NARX's; the ARX is ``settings.linear()``.
+
+    Returns
+    -------
+    list of LevelScore
+        NARX then ARX; per test level, simulation then prediction.
+    """
+    estimation = [load_level(folder, excitation, level) for level in ESTIMATION_LEVELS]
+    tests = {level: load_level(folder, excitation, level) for level in TEST_LEVELS}
+    bound = DIVERGENCE_FACTOR * max(float(np.max(np.abs(r.accel))) for r in estimation)
+    return [score for method, chosen in (("narx", settings), ("arx", settings.linear()))
+            for score in score_narx(method, excitation, fit_narx(estimation, chosen), tests,
+                                    chosen, bound)]
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m study.f16.narx [--data DIR] [--json]``: the e_RMS table on both excitations."""
+    parser = OneLineParser(prog="python -m study.f16.narx",
+                           description="F-16 GVT: sysidentpy polynomial NARX vs linear ARX")
+    parser.add_argument("--data", help=f"folder of the .mat files (default: ${DATA_ENV})")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        folder = find_data(args.data)
+        scores = [s for excitation in ("sweep", "multisine")
+                  for s in compare(folder, excitation, NarxSettings())]
+    except NlrdmError as err:
+        sys.exit(f"error: {err}")
+    print(json.dumps([s.to_dict() for s in scores]) if args.json else format_table(scores))
+
+
+if __name__ == "__main__":
+    main()
