@@ -34,7 +34,6 @@ import numpy as np
 from sysidentpy.basis_function import Polynomial
 from sysidentpy.model_structure_selection import FROLS
 from sysidentpy.parameter_estimation import LeastSquares
-from sysidentpy.utils.display_results import results
 from sysidentpy.utils.information_matrix import build_lagged_matrix
 
 from nlrdm.cli import OneLineParser
@@ -84,29 +83,6 @@ class NarxSettings:
         """The same settings with degree 1: the linear ARX reference."""
         return NarxSettings(1, self.ylag, self.xlag, self.max_terms, self.info_criteria,
                             self.decimation)
-
-
-@dataclass(frozen=True)
-class SensorModel:
-    """One accelerometer's identified NARX (what :func:`describe` reads off a fitted FROLS).
-
-    Parameters
-    ----------
-    sensor : int
-        0-based accelerometer index.
-    terms : tuple of str
-        sysidentpy's regressor names in ERR order (``y(k-1)``, ``x1(k-2)y(k-1)``; ``x1`` is the
-        force, ``y`` the acceleration).
-    coefficients : tuple of float
-        Least-squares coefficient of each term (units of acceleration over the term's units).
-    err : tuple of float
-        Error reduction ratio of each term, in [0, 1].
-    """
-
-    sensor: int
-    terms: tuple[str, ...]
-    coefficients: tuple[float, ...]
-    err: tuple[float, ...]
 
 
 def prepare(record: PhysicalRecord, settings: NarxSettings) -> PhysicalRecord:
@@ -212,18 +188,6 @@ def fit_narx(estimation: Sequence[PhysicalRecord], settings: NarxSettings) -> li
     n_sensors = records[0].accel.shape[1]
     return [fit_frols(new_model(settings),
                       [(r.force, r.accel[:, [s]]) for r in records]) for s in range(n_sensors)]
-
-
-def describe(models: Sequence[FROLS]) -> list[SensorModel]:
-    """The fitted models' terms, coefficients and ERR, one record per accelerometer."""
-    described = []
-    for sensor, model in enumerate(models):
-        rows = results(model.final_model, model.theta, model.err, model.n_terms,
-                       err_precision=12, dtype="dec")
-        described.append(SensorModel(sensor=sensor, terms=tuple(row[0] for row in rows),
-                                     coefficients=tuple(float(row[1]) for row in rows),
-                                     err=tuple(float(row[2]) for row in rows)))
-    return described
 
 
 def simulate(models: Sequence[FROLS], force: np.ndarray, bound: float) -> np.ndarray:
