@@ -330,3 +330,58 @@ def test_modal_bad_inputs_raise():
     with pytest.raises(OptionError, match="uses mode 2"):
         simulate_equations_batch(1.0, 0.1, 1.0, COUPLED, np.ones((3, 4)), 1, force[:, 0],
                                  np.zeros((10, 1)), np.zeros((10, 1)), DT)
+
+
+# --- history-dependent terms: a Jenkins element (spring in series with a Coulomb slider) --------
+
+JENKINS = {"m": 1.0, "k": (2 * np.pi * 10.0) ** 2, "c": 2 * 0.05 * 2 * np.pi * 10.0,
+           "kj": 0.5 * (2 * np.pi * 10.0) ** 2, "d": 0.01}
+
+
+def jenkins_fine_step(force, dt, refine, m, c, k, kj, d):
+    """Plain-Python reference: symplectic Euler, ``refine`` steps per sample, the slider moved when
+    the spring stretch ``p - z`` would exceed ``d``; the force linear between samples."""
+    h, p, v, z = dt / refine, 0.0, 0.0, 0.0
+    out = np.zeros(force.size)
+    for n in range(force.size - 1):
+        for j in range(refine):
+            stretch = min(max(p - z, -d), d)
+            v += h * (force[n] + (force[n + 1] - force[n]) * j / refine - c * v - k * p
+                      - kj * stretch) / m
+            p += h * v
+            z = p - min(max(p - z, -d), d)
+        out[n + 1] = p
+    return out
+
+
+def jenkins_case():
+    t = np.arange(int(2.5 / 1e-3)) * 1e-3
+    return t, 80.0 * np.sin(2 * np.pi * 10.0 * t)
+
+
+def test_jenkins_sdof_rk4_matches_fine_step_reference():
+    t, force = jenkins_case()
+    ref = jenkins_fine_step(force, 1e-3, 200, **JENKINS)
+    code, zeros = encode([parse_term("slip(p1,0.01)")]), np.zeros((t.size, 1))
+    m, c, k, kj = (JENKINS[x] for x in ("m", "c", "k", "kj"))
+    single = simulate_equation(m, c, k, code, [kj], 1, force, zeros, zeros, 1e-3, substeps=8).p
+    coupled = simulate_modal([m], [c], [k], code, [[kj]], force[:, None], 1e-3, substeps=8).p[:, 0]
+    batch = simulate_equations_batch(m, [c, c], [k, k], code, [[kj], [0.0]], 1, force, zeros,
+                                     zeros, 1e-3, substeps=8).p[0]
+    assert np.max(np.abs(ref)) > 2.5 * JENKINS["d"]  # the slider slips every cycle
+    for p in (single, coupled, batch):
+        np.testing.assert_allclose(p, ref, atol=5e-4 * np.max(np.abs(ref)))
+
+
+def test_jenkins_sdof_energy_per_cycle_equals_analytic_loop_area():
+    t, force = jenkins_case()
+    m, c, k, kj, d = (JENKINS[x] for x in ("m", "c", "k", "kj", "d"))
+    code, zeros = encode([parse_term("slip(p1,0.01)")]), np.zeros((t.size, 1))
+    r = simulate_equation(m, c, k, code, [kj], 1, force, zeros, zeros, 1e-3, substeps=8)
+    joint = force - m * r.a - c * r.v - k * r.p  # the joint's force, from the outputs alone
+    cycle = np.arange(2000, 2101)  # one steady period of 10 Hz at 1 kHz
+    amplitude = 0.5 * np.ptp(r.p[cycle])
+    dissipated = np.trapezoid(joint[cycle] * r.v[cycle], t[cycle])
+    assert amplitude > 2.5 * d
+    # the area of a Jenkins loop under a displacement of amplitude X: 4 k d (X - d)
+    assert dissipated == pytest.approx(4.0 * kj * d * (amplitude - d), rel=2e-3)

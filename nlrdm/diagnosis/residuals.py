@@ -2,8 +2,10 @@
 
 The residual of Eq. 10 (measured minus fitted restoring force) on the fitted window, with the
 worst windows classified by the force envelope (ramp-up, steady, decay) and the RMS residual
-binned against amplitude and velocity (:func:`compare`). Which effect is missing is asked of
-these residuals by :mod:`nlrdm.diagnosis.suspects`.
+binned against amplitude and velocity (:func:`compare`), and whether it loops against the
+displacement (:func:`residual_loop`: a force that differs between loading and unloading at the same
+displacement, which no memoryless stiffness can give). Which effect is missing is asked of these
+residuals by :mod:`nlrdm.diagnosis.suspects`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,10 @@ WINDOW_PERIODS = 4
 """Length of the residual windows, in periods of the mode's linear frequency."""
 N_BINS = 12
 """Bins of the residual profiles against amplitude and velocity."""
+LOOP_SHARE = 0.25
+"""A residual whose loop part is at least this share of its RMS is history-dependent (noise alone
+gives up to about 0.15 on the synthetic records of the tests; a hidden Jenkins joint 0.3-0.4, a
+missing damping or dry friction 0.6-0.9)."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,39 @@ class Profile:
 
 
 @dataclass(frozen=True)
+class Loop:
+    """How much the residual loops against the displacement.
+
+    The residual is binned by displacement and cycle amplitude separately while the displacement
+    increases (loading, ``v > 0``) and decreases (unloading); in each bin the half difference of
+    the two branch means is the loop part (:func:`residual_loop`). A function of ``p`` alone has
+    none; a hysteretic force (a slipping joint, dry friction) or a damping force the model lacks
+    has a loop.
+
+    Parameters
+    ----------
+    rms : float
+        RMS of the loop part over the samples (N), less its sampling noise.
+    share : float
+        ``rms`` over the RMS residual: 0 for a residual that depends on ``p`` alone, about 1 for
+        one that only changes sign with the direction of motion.
+    """
+
+    rms: float
+    share: float
+
+    @property
+    def history_dependent(self) -> bool:
+        """Whether the loop is a large part of the residual (``share >= LOOP_SHARE``)."""
+        return self.share >= LOOP_SHARE
+
+    def to_dict(self) -> dict:
+        """JSON form: ``rms``, ``share``, ``history_dependent``."""
+        return {"rms": self.rms, "share": self.share,
+                "history_dependent": self.history_dependent}
+
+
+@dataclass(frozen=True)
 class Comparison:
     """The model against the measurement on the fitted window.
 
@@ -86,6 +125,8 @@ class Comparison:
     windows : tuple of Window
         The worst windows, worst first.
     by_amplitude, by_velocity : Profile
+    loop : Loop
+        How much the residual loops against the displacement.
     """
 
     mode: int
@@ -99,6 +140,7 @@ class Comparison:
     windows: tuple[Window, ...]
     by_amplitude: Profile
     by_velocity: Profile
+    loop: Loop
 
 
 def force_phases(force: np.ndarray, dt: float, freq_hz: float) -> np.ndarray:
@@ -149,6 +191,76 @@ def binned_rms(x: np.ndarray, residual: np.ndarray, n_bins: int = N_BINS,
     return Profile(0.5 * (edges[1:] + edges[:-1]), rms)
 
 
+def reversal_amplitude(p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``|p|`` at the last reversal of the motion (the last sign change of ``v``), shape (n,).
+
+    The amplitude of the half cycle a sample belongs to, known from the past alone: what a
+    hysteretic force remembers (the turning point its branch started from).
+    """
+    turns = np.flatnonzero(np.diff(np.sign(v)) != 0) + 1
+    last = np.zeros(p.size, dtype=np.int64)
+    last[turns] = turns
+    return np.abs(p[np.maximum.accumulate(last)])
+
+
+def residual_loop(p: np.ndarray, v: np.ndarray, residual: np.ndarray, n_bins: int = 8,
+                  n_classes: int = 5, min_count: int = 10) -> Loop:
+    """How much ``residual`` differs between loading and unloading at the same displacement.
+
+    The samples are sorted in ``n_classes`` classes of equal size by
+    :func:`reversal_amplitude`, and in ``n_bins`` equal-width displacement bins in each class:
+    the model's fitted damping absorbs the loop of an average cycle, not how the loop changes
+    with the amplitude.
+
+    Parameters
+    ----------
+    p, v : ndarray, shape (n,)
+        Displacement (m) and velocity (m/s) of the mode.
+    residual : ndarray, shape (n,)
+        Measured minus fitted restoring force (N).
+    n_bins, n_classes : int
+        Displacement bins per amplitude class, and amplitude classes.
+    min_count : int
+        Fewest samples of each branch for a bin to count.
+
+    Returns
+    -------
+    Loop
+        The half difference of the branch means in each bin, RMS over the counted bins weighted
+        by their samples; each bin's squared standard error is subtracted so that independent
+        noise alone gives about 0.
+    """
+    amplitude = reversal_amplitude(p, v)
+    classes = np.quantile(amplitude, np.linspace(0.0, 1.0, n_classes + 1))
+    cls = np.clip(np.digitize(amplitude, classes) - 1, 0, n_classes - 1)
+    power, weight = 0.0, 0
+    for c in range(n_classes):
+        inside = cls == c
+        if not inside.any():
+            continue
+        edges = np.linspace(p[inside].min(), p[inside].max(), n_bins + 1)
+        cell = np.where(inside, c * n_bins + np.clip(np.digitize(p, edges) - 1, 0, n_bins - 1), -1)
+        for b in range(c * n_bins, (c + 1) * n_bins):
+            up, down = residual[(cell == b) & (v > 0)], residual[(cell == b) & (v < 0)]
+            if min(up.size, down.size) < min_count:
+                continue
+            half = 0.5 * (up.mean() - down.mean())
+            noise = 0.25 * (up.var() / up.size + down.var() / down.size)
+            power += (up.size + down.size) * (half**2 - noise)
+            weight += up.size + down.size
+    rms = float(np.sqrt(max(power, 0.0) / weight)) if weight else 0.0
+    scale = float(np.sqrt(np.mean(residual**2)))
+    return Loop(rms, rms / scale if scale > 0.0 else 0.0)
+
+
+def model_residual(problem: RegressionProblem, selection: Selection) -> np.ndarray:
+    """Measured minus fitted restoring force (N) on every row of ``problem``, shape (n,)."""
+    coefficients = np.array([selection.forced[n] for n in problem.forced_names]
+                            + [selection.coefficients[n] for n in problem.names])
+    all_rows = np.arange(problem.y.size)
+    return problem.y - problem.design(range(problem.n_candidates), all_rows) @ coefficients
+
+
 def compare(record: ModalRecord, states: ModalStates, problem: RegressionProblem,
             selection: Selection, simulated: np.ndarray | None, freq_hz: float) -> Comparison:
     """The model against the measurement on the fitted window (part 1 of the diagnosis).
@@ -175,10 +287,7 @@ def compare(record: ModalRecord, states: ModalStates, problem: RegressionProblem
     rows = np.flatnonzero(states.window)
     r = record.mode - 1
     t = record.t[rows]
-    coefficients = np.array([selection.forced[n] for n in problem.forced_names]
-                            + [selection.coefficients[n] for n in problem.names])
-    all_rows = np.arange(problem.y.size)
-    residual = problem.y - problem.design(range(problem.n_candidates), all_rows) @ coefficients
+    residual = model_residual(problem, selection)
     dt = record.dt
     phase = force_phases(record.force[:, r], dt, freq_hz)[rows]
     length = max(8, int(round(WINDOW_PERIODS / (freq_hz * dt))))
@@ -187,4 +296,5 @@ def compare(record: ModalRecord, states: ModalStates, problem: RegressionProblem
         mode=record.mode, t=t, p=p, v=v, simulated=None if simulated is None else simulated[rows],
         restoring=problem.y, residual=residual, phase=phase,
         windows=_worst_windows(t, residual, phase, float(np.std(problem.y)), length),
-        by_amplitude=binned_rms(p, residual), by_velocity=binned_rms(v, residual))
+        by_amplitude=binned_rms(p, residual), by_velocity=binned_rms(v, residual),
+        loop=residual_loop(p, v, residual))

@@ -34,7 +34,7 @@ from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import DEFAULT_SEED
 from nlrdm.model.terms import Term, evaluate, parse_term
 from nlrdm.nonlinear.identify import regression_problem, simulation_scores
-from nlrdm.nonlinear.library import EFFECTS, build_library, effect, effect_of
+from nlrdm.nonlinear.library import EFFECTS, build_library, effect, effects_of
 from nlrdm.nonlinear.parameters import estimate_parameter, parameter_grid
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
 from nlrdm.nonlinear.states import ModalStates, modal_states, responding_modes
@@ -193,7 +193,7 @@ def _context(record: ModalRecord, equation: ModalEquation, seed: int | None,
     states = modal_states(record, band, start)
     modes = settings.modes if settings and settings.modes else responding_modes(states, record.mode)
     names = list(equation.terms) + [n for n in equation.library if n not in equation.terms]
-    present = frozenset(effect_of(parse_term(n), record.mode) for n in names)
+    present = frozenset(effects_of([parse_term(n) for n in names], record.mode))
     seed = int((settings.seed if settings else DEFAULT_SEED) if seed is None else seed)
     terms = tuple(parse_term(n) for n in equation.terms)
     return _Context(record, states, modes, terms, present, seed,

@@ -3,7 +3,15 @@
 A term is a product of factors of the modal displacements ``p`` and velocities ``v``; its name is
 generated from its factors (DESIGN.md): displacement factors before velocity factors, kinds in a
 fixed order, mode index ascending — ``p1^3``, ``p1^2*p2``, ``v1*|v1|``, ``sign(v1)``,
-``tanh(v1/0.001)``, ``gap(p1,0.002)``, and ``1`` for the constant.
+``tanh(v1/0.001)``, ``gap(p1,0.002)``, ``max(p1-0.002,0)``, ``min(p1+0.002,0)``,
+``slip(p1,0.001)``, and ``1`` for the constant.
+
+``slip(p1,d)`` is the stop operator (Prandtl-Ishlinskii) of slip displacement ``d``: the
+stretch ``s`` of a spring in series with a Coulomb slider that slips once ``|s|`` reaches ``d``,
+``s(t) = clip(s(t-) + dp, -d, d)``. Its value depends on the history of ``p``, so it is carried
+as the slider position ``z`` (``s = clip(p - z, -d, d)``; ``z`` starts at 0): :func:`evaluate`
+runs it over a whole record, and the compiled :func:`term_values` reads ``z`` from the caller,
+who commits it with :func:`commit_slip` at the end of each integration step.
 
 The named physical effects built from these terms, and the libraries, are
 :mod:`nlrdm.nonlinear.library`.
@@ -22,10 +30,14 @@ from nlrdm.errors import OptionError
 from nlrdm.scale import check_scale
 
 #: Factor kinds; the index is the kind's code in compiled evaluation.
-KINDS = ("p", "v", "absp", "absv", "sign", "tanh", "gap")
+KINDS = ("p", "v", "absp", "absv", "sign", "tanh", "gap", "above", "below", "slip")
 #: Canonical order of factors in a name: displacement kinds before velocity kinds.
-_NAME_ORDER = ("p", "absp", "gap", "v", "absv", "sign", "tanh")
+_NAME_ORDER = ("p", "absp", "gap", "above", "below", "slip", "v", "absv", "sign", "tanh")
+#: Kinds that read the displacement only (a term of these alone is a stiffness, not a damping).
+DISPLACEMENT_KINDS = _NAME_ORDER[:6]
 _POWERED_KINDS = ("p", "absp", "v", "absv")
+_PARAMETER_KINDS = ("tanh", "gap", "above", "below", "slip")
+_SLIP = KINDS.index("slip")
 
 
 @dataclass(frozen=True)
@@ -36,14 +48,18 @@ class Factor:
     ----------
     kind : str
         ``"p"`` p^power, ``"v"`` v^power, ``"absp"`` |p|^power, ``"absv"`` |v|^power,
-        ``"sign"`` sign(v), ``"tanh"`` tanh(v / param), ``"gap"`` p - param*clip(p/param, -1, 1).
+        ``"sign"`` sign(v), ``"tanh"`` tanh(v / param), ``"gap"`` p - param*clip(p/param, -1, 1)
+        (a symmetric clearance), ``"above"`` max(p - param, 0) and ``"below"`` min(p + param, 0)
+        (one-sided clearances), ``"slip"`` the stop operator of slip displacement param (a
+        Jenkins element's spring stretch; see the module docstring).
     mode : int
         Mode number, from 1.
     power : int
         Exponent of the powered kinds (1 for the others).
     param : float
-        Smoothing velocity of ``tanh`` (m/s) or gap half-width of ``gap`` (m); rounded to six
-        significant digits so that a name and its term map one to one.
+        Smoothing velocity of ``tanh`` (m/s), clearance of ``gap``, ``above`` and ``below`` (m),
+        or slip displacement of ``slip`` (m); rounded to six significant digits so that a name
+        and its term map one to one.
     """
 
     kind: str
@@ -58,7 +74,7 @@ class Factor:
             raise OptionError(f"mode numbers start at 1, got {self.mode}")
         if self.power < 1 or (self.power != 1 and self.kind not in _POWERED_KINDS):
             raise OptionError(f"bad power {self.power} for a {self.kind!r} factor")
-        needs_param = self.kind in ("tanh", "gap")
+        needs_param = self.kind in _PARAMETER_KINDS
         if needs_param and not self.param > 0.0:
             raise OptionError(
                 f"a {self.kind!r} factor needs a positive parameter, got {self.param}")
@@ -75,6 +91,9 @@ class Factor:
             "sign": f"sign(v{self.mode})",
             "tanh": f"tanh(v{self.mode}/{self.param:.6g})",
             "gap": f"gap(p{self.mode},{self.param:.6g})",
+            "above": f"max(p{self.mode}-{self.param:.6g},0)",
+            "below": f"min(p{self.mode}+{self.param:.6g},0)",
+            "slip": f"slip(p{self.mode},{self.param:.6g})",
         }[self.kind]
         return base if self.power == 1 else f"{base}^{self.power}"
 
@@ -133,6 +152,9 @@ _FACTOR_PATTERNS = (
     (re.compile(r"^sign\(v(\d+)\)$"), "sign"),
     (re.compile(r"^tanh\(v(\d+)/([0-9.eE+-]+)\)$"), "tanh"),
     (re.compile(r"^gap\(p(\d+),([0-9.eE+-]+)\)$"), "gap"),
+    (re.compile(r"^max\(p(\d+)-([0-9.eE+-]+),0\)$"), "above"),
+    (re.compile(r"^min\(p(\d+)\+([0-9.eE+-]+),0\)$"), "below"),
+    (re.compile(r"^slip\(p(\d+),([0-9.eE+-]+)\)$"), "slip"),
 )
 
 
@@ -156,7 +178,7 @@ def _parse_factor(text: str, name: str) -> Factor:
         if not match:
             continue
         mode, extra = int(match.group(1)), match.group(2) if pattern.groups > 1 else None
-        if kind in ("tanh", "gap"):
+        if kind in _PARAMETER_KINDS:
             return Factor(kind, mode, param=_parse_number(extra, name))
         return Factor(kind, mode, power=int(extra) if extra else 1)
     raise OptionError(f"cannot read term {name!r}: unknown factor {text!r}")
@@ -208,7 +230,37 @@ def _factor_values(factor: Factor, p: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.sign(v)
     if kind == "tanh":
         return np.tanh(v / a)
+    if kind == "above":
+        return np.maximum(p - a, 0.0)
+    if kind == "below":
+        return np.minimum(p + a, 0.0)
+    if kind == "slip":
+        return stop_operator(np.ascontiguousarray(p, dtype=float), a)
     return p - a * np.clip(p / a, -1.0, 1.0)
+
+
+@njit(cache=True)
+def stop_operator(p, d):  # pragma: no cover - compiled
+    """The stop operator of slip displacement ``d`` (m) over a displacement history.
+
+    Parameters
+    ----------
+    p : ndarray, shape (N,)
+        Displacement (m), the slider starting at 0.
+    d : float
+        Slip displacement (m): the spring stretch at which the slider slips.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Spring stretch ``s`` (m), ``|s| <= d``; a Jenkins element's force is ``k s``.
+    """
+    s = np.empty(p.size)
+    z = 0.0
+    for n in range(p.size):
+        s[n] = min(max(p[n] - z, -d), d)
+        z = p[n] - s[n]
+    return s
 
 
 @dataclass(frozen=True)
@@ -245,10 +297,13 @@ def encode(terms: Sequence[Term]) -> TermCode:
 
 
 @njit(cache=True)
-def term_values(kind, state, power, param, start, p, v, out):  # pragma: no cover - compiled
+def term_values(kind, state, power, param, start, p, v, out,
+                anchor=None):  # pragma: no cover - compiled
     """Fill ``out[j]`` with term j at one instant (compiled; arrays from :func:`encode`).
 
-    ``p`` and ``v`` have shape (R,); ``out`` has shape (n_terms,).
+    ``p`` and ``v`` have shape (R,); ``out`` has shape (n_terms,). ``anchor`` (n_factors,)
+    holds the slider position (m) of each ``slip`` factor, as left by :func:`commit_slip` at the
+    end of the last step; without it every slider is at 0.
     """
     for j in range(len(start) - 1):
         value = 1.0
@@ -264,7 +319,25 @@ def term_values(kind, state, power, param, start, p, v, out):  # pragma: no cove
                 value *= (x > 0.0) - (x < 0.0)
             elif code == 5:
                 value *= np.tanh(x / param[i])
-            else:
+            elif code == 6:
                 value *= x - param[i] * min(max(x / param[i], -1.0), 1.0)
+            elif code == 7:
+                value *= max(x - param[i], 0.0)
+            elif code == 8:
+                value *= min(x + param[i], 0.0)
+            else:
+                z = 0.0 if anchor is None else anchor[i]
+                value *= min(max(x - z, -param[i]), param[i])
         out[j] = value
 
+
+@njit(cache=True)
+def commit_slip(kind, state, param, p, anchor):  # pragma: no cover - compiled
+    """Move each ``slip`` factor's slider (``anchor``, m) to the end of a step at displacement ``p``.
+
+    ``p`` has shape (R,), ``anchor`` (n_factors,); other factors' entries are left alone.
+    """
+    for i in range(kind.size):
+        if kind[i] == _SLIP:
+            x = p[state[i]]
+            anchor[i] = x - min(max(x - anchor[i], -param[i]), param[i])

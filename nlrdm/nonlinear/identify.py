@@ -15,8 +15,8 @@ from nlrdm.errors import IdentificationError, IntegrationError, OptionError
 from nlrdm.metrics import mse_paper, nmse
 from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import DEFAULT_SEED, Settings
-from nlrdm.model.terms import Term, evaluate
-from nlrdm.nonlinear.library import build_library, effect, effect_of, library_effects
+from nlrdm.model.terms import DISPLACEMENT_KINDS, Term, evaluate
+from nlrdm.nonlinear.library import build_library, effect, effects_of, library_effects
 from nlrdm.nonlinear.parameters import estimate_parameter
 from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_samples
 from nlrdm.nonlinear.selection.branch_and_bound import branch_and_bound_search
@@ -275,8 +275,7 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
         mode=mode, mass=float(records[0].mass[mode - 1]),
         c=result.selection.forced["c"], k=result.selection.forced["k"],
         terms=dict(result.selection.coefficients),
-        effects=tuple(dict.fromkeys(effect_of(t, mode) for t in terms
-                                    if t.name in result.selection.coefficients)),
+        effects=effects_of([t for t in terms if t.name in result.selection.coefficients], mode),
         library=problem.names,
         validation={"nmse_equation": result.selection.nmse_valid, **pooled_simulation(fits),
                     "simulation_windows": result.front_simulation[_chosen_index(result)]},
@@ -388,7 +387,7 @@ def validity_range(states: ModalStates | Sequence[ModalStates], terms: Sequence[
                    modes: Sequence[int]) -> dict:
     """Amplitude range of each modal state in the fitted windows (the model's validity range)."""
     states = _as_tuple(states)
-    velocity = any(f.kind not in ("p", "absp", "gap") for t in terms for f in t.factors)
+    velocity = any(f.kind not in DISPLACEMENT_KINDS for t in terms for f in t.factors)
     ranges = {}
     for m in modes:
         ranges[f"p{m}"] = _span([s.p_band[s.window, m - 1] for s in states])

@@ -4,6 +4,12 @@ A library is built from effects (``cubic_stiffness``, ``quadratic_damping``, ...
 diagnosis can speak of physics, not of columns. The default library ``cubic`` is the paper's
 Eq. 14: the ten cubic monomials of three retained nonlinear modes. The terms themselves and their
 names are :mod:`nlrdm.model.terms`.
+
+The joints of aircraft structures: a clearance changes the stiffness beyond it, both ways (the
+sign of the coefficient says which: :meth:`Effect.reading`), symmetric (``freeplay``) or on one
+side (``clearance_positive``, ``clearance_negative``); a bolted or sliding joint sticks, then slips,
+and its force depends on the history of the motion: a Jenkins element (``jenkins_joint``), or a
+few in parallel with log-spaced slip displacements, an Iwan model (``iwan_joint``).
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ class Effect:
         Name and unit of the effect's free parameter, if it has one.
     identifiable : bool
         False when accelerometer data cannot reveal it (a static offset has no dynamic signature).
+    readings : (str, str) or None
+        What a positive and a negative coefficient mean, for effects whose sign is physics.
     """
 
     name: str
@@ -42,6 +50,13 @@ class Effect:
     build: Callable[[tuple[int, ...], int, float], list[Term]]
     parameter: str | None = None
     identifiable: bool = True
+    readings: tuple[str, str] | None = None
+
+    def reading(self, coefficients: Sequence[float]) -> str | None:
+        """What the fitted coefficients of the effect's terms mean (by the sign of their sum)."""
+        if self.readings is None:
+            return None
+        return self.readings[0] if float(np.sum(coefficients)) >= 0.0 else self.readings[1]
 
 
 def monomials(factors: Sequence[Factor], degree: int) -> list[Term]:
@@ -55,6 +70,24 @@ def monomials(factors: Sequence[Factor], degree: int) -> list[Term]:
 
 def _monomials(modes: Sequence[int], degree: int) -> list[Term]:
     return monomials([Factor("p", m) for m in sorted(modes)], degree)
+
+
+#: Slip displacements of an Iwan model's Jenkins elements, as fractions of the largest one.
+IWAN_FRACTIONS = (1.0, 1.0 / 3.0, 1.0 / 9.0, 1.0 / 27.0)
+
+_CLEARANCE_READINGS = (
+    "stiffness added beyond the clearance: freeplay taken up, a contact or stop closing "
+    "(bilinear hardening)",
+    "stiffness lost beyond the clearance: a preloaded joint opening (bilinear softening)")
+
+
+def _one(kind: str) -> Callable[[tuple[int, ...], int, float], list[Term]]:
+    """The build of an effect with one parametrised factor of the appropriated mode."""
+    return lambda modes, r, param: [Term((Factor(kind, r, param=param),))]
+
+
+def _iwan(modes: tuple[int, ...], mode: int, largest: float) -> list[Term]:
+    return [Term((Factor("slip", mode, param=largest * share),)) for share in IWAN_FRACTIONS]
 
 
 def _cross_cubic(modes: tuple[int, ...], mode: int, _param: float) -> list[Term]:
@@ -87,12 +120,34 @@ EFFECTS: dict[str, Effect] = {
         Effect("coulomb_friction",
                "dry friction in a sliding joint or bolted interface: a force of constant size "
                "opposing the velocity",
-               lambda modes, r, eps: [Term((Factor("tanh", r, param=eps),))],
-               parameter="smoothing velocity (m/s)"),
+               _one("tanh"), parameter="smoothing velocity (m/s)"),
         Effect("freeplay",
-               "freeplay: a gap in a joint, no stiffness inside it and a spring outside",
-               lambda modes, r, gap: [Term((Factor("gap", r, param=gap),))],
-               parameter="gap half-width (m)"),
+               "a symmetric clearance of half-width g: the stiffness changes once |p| exceeds g; "
+               "a positive coefficient adds stiffness beyond it (freeplay, contact: hardening), "
+               "a negative one removes it (a preloaded joint opening: softening)",
+               _one("gap"), parameter="gap half-width (m)", readings=_CLEARANCE_READINGS),
+        Effect("clearance_positive",
+               "a one-sided clearance g on the positive side: the stiffness changes once p "
+               "exceeds +g only (a stop or contact on one side, a joint opening one way); the "
+               "sign reads as for freeplay",
+               _one("above"), parameter="clearance (m)", readings=_CLEARANCE_READINGS),
+        Effect("clearance_negative",
+               "a one-sided clearance g on the negative side: the stiffness changes once p falls "
+               "below -g only; the sign reads as for freeplay",
+               _one("below"), parameter="clearance (m)", readings=_CLEARANCE_READINGS),
+        Effect("jenkins_joint",
+               "a bolted or sliding joint that sticks, then slips: its tangential stiffness k in "
+               "series with a Coulomb slider (a Jenkins element), stiff below the slip "
+               "displacement d and a friction force k d beyond it; a hysteresis loop of area "
+               "4 k d (X - d) per cycle of amplitude X, stiffness falling with amplitude",
+               _one("slip"), parameter="slip displacement (m)",
+               readings=("a joint that sticks, then slips",
+                         "negative joint stiffness: no physical Jenkins element")),
+        Effect("iwan_joint",
+               "a joint that slips progressively, microslip before macroslip: parallel Jenkins "
+               "elements (an Iwan model) with slip displacements log-spaced up to the largest; "
+               "the coefficients are the joint stiffness spread over the slip displacements",
+               _iwan, parameter="largest slip displacement (m)"),
         Effect("static_offset",
                "a constant force (preload or weight): a static deflection, which accelerometers "
                "do not see",
@@ -153,12 +208,18 @@ def build_library(effects: Sequence[str], modes: Sequence[int], mode: int,
 
 
 def effect_of(term: Term, mode: int) -> str:
-    """The catalog effect a term belongs to, for appropriated ``mode``."""
+    """The catalog effect a term belongs to, for appropriated ``mode``.
+
+    A ``slip`` term is one Jenkins element (``jenkins_joint``); several make an Iwan model, which
+    only a set of terms can tell (:func:`effects_of`).
+    """
     kinds = {f.kind for f in term.factors}
     if not term.factors:
         return "static_offset"
-    if "gap" in kinds:
-        return "freeplay"
+    for kind, name in (("slip", "jenkins_joint"), ("gap", "freeplay"),
+                       ("above", "clearance_positive"), ("below", "clearance_negative")):
+        if kind in kinds:
+            return name
     if kinds & {"tanh", "sign"}:
         return "coulomb_friction"
     if kinds == {"v", "absv"}:
@@ -172,24 +233,53 @@ def effect_of(term: Term, mode: int) -> str:
     return "other"
 
 
+def effects_of(terms: Sequence[Term], mode: int) -> tuple[str, ...]:
+    """The catalog effects of a set of terms, in order of first appearance.
+
+    As :func:`effect_of`, except that two or more ``slip`` terms are one ``iwan_joint``.
+    """
+    names = [effect_of(term, mode) for term in terms]
+    if names.count("jenkins_joint") > 1:
+        names = ["iwan_joint" if n == "jenkins_joint" else n for n in names]
+    return tuple(dict.fromkeys(names))
+
+
+#: Candidate grid of each free parameter: (the response peak it scales, lowest and highest
+#: fraction of that peak, number of log-spaced values). A clearance or slip displacement stays
+#: below the peak: beyond it the term is the linear spring ``k p`` again.
+_GRIDS = {
+    "coulomb_friction": ("velocity", 1e-3, 1e-1, 9),
+    "freeplay": ("displacement", 1e-2, 0.6, 13),
+    "clearance_positive": ("positive", 1e-2, 0.6, 13),
+    "clearance_negative": ("negative", 1e-2, 0.6, 13),
+    "jenkins_joint": ("displacement", 1e-2, 0.6, 13),
+    "iwan_joint": ("displacement", 0.1, 0.8, 7),
+}
+
+
 def candidate_parameters(name: str, p: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Values of an effect's free parameter to try, scaled to the measured response.
 
     Parameters
     ----------
     name : str
-        ``"coulomb_friction"`` or ``"freeplay"``.
+        An effect with a free parameter (``coulomb_friction``, ``freeplay``, the one-sided
+        clearances, ``jenkins_joint``, ``iwan_joint``).
     p, v : ndarray, shape (N,)
         Modal displacement and velocity of the appropriated mode.
 
     Returns
     -------
     ndarray
-        Smoothing velocities (0.1 % to 10 % of the peak velocity) or gap half-widths (1 % to
-        60 % of the peak displacement), log-spaced.
+        Log-spaced values: smoothing velocities (0.1 % to 10 % of the peak velocity); gap
+        half-widths, slip displacements and one-sided clearances (1 % to 60 % of the peak
+        displacement, on the clearance's side); the largest slip displacement of an Iwan model
+        (10 % to 80 %).
     """
-    if name == "coulomb_friction":
-        return np.geomspace(1e-3, 1e-1, 9) * float(np.max(np.abs(v)))
-    if name == "freeplay":
-        return np.geomspace(1e-2, 0.6, 13) * float(np.max(np.abs(p)))
-    raise OptionError(f"effect {name!r} has no free parameter")
+    if name not in _GRIDS:
+        raise OptionError(f"effect {name!r} has no free parameter")
+    scale, low, high, count = _GRIDS[name]
+    peak = {"velocity": lambda: np.max(np.abs(v)), "displacement": lambda: np.max(np.abs(p)),
+            "positive": lambda: np.max(p), "negative": lambda: -np.min(p)}[scale]()
+    # a side the response never reaches gets clearances that no sample crosses (no signature)
+    return np.geomspace(low, high, count) * max(float(peak), np.finfo(float).tiny)

@@ -5,6 +5,10 @@ identified modal equations ``m a + c v + k p + sum_j A_j term_j(p, v) = f`` (Eq.
 step classical Runge-Kutta (RK4), the terms evaluated by :func:`nlrdm.model.terms.term_values`.
 Physical finite-element models are integrated by :mod:`study.rigs.newmark`.
 
+History-dependent ``slip`` factors (a Jenkins element's slider) carry their slider position
+between steps: the four stages of a step read it as the step began, and it is committed at the
+step's end (:func:`nlrdm.model.terms.commit_slip`); every slider starts at 0.
+
 Forces are given at the output samples and interpolated linearly within a step. A response
 that becomes non-finite or exceeds ``bound`` raises :class:`~nlrdm.errors.IntegrationError`
 with the time (the batch reports flags instead); no NaN is ever returned.
@@ -20,7 +24,7 @@ from numba import njit, prange
 from numpy.typing import ArrayLike
 
 from nlrdm.errors import IntegrationError, OptionError
-from nlrdm.model.terms import TermCode, term_values
+from nlrdm.model.terms import TermCode, commit_slip, term_values
 from nlrdm.simulation.stepping import DIVERGED, OK, finite_or_inf, initial_state, step_size
 
 
@@ -98,6 +102,7 @@ def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, 
     p, v = p0.copy(), v0.copy()
     ps, vs = np.empty(n_modes), np.empty(n_modes)
     ka = np.zeros((4, n_modes))
+    anchor = np.zeros(kind.size)
     for n in range(n_out):
         last_sample = n == n_out - 1
         m1 = min(n + 1, n_out - 1)
@@ -115,7 +120,7 @@ def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, 
                     else:
                         ps[i] = p[i] + h * v[i] + 0.5 * h * h * ka[1, i]
                         vs[i] = v[i] + h * ka[2, i]
-                term_values(kind, state, power, param, start, ps, vs, theta)
+                term_values(kind, state, power, param, start, ps, vs, theta, anchor)
                 for i in range(n_modes):
                     restoring = 0.0
                     for t in range(theta.size):
@@ -131,6 +136,7 @@ def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, 
                 p[i] += h * v[i] + h * h / 6.0 * (ka[0, i] + ka[1, i] + ka[2, i])
                 v[i] += h / 6.0 * (ka[0, i] + 2.0 * ka[1, i] + 2.0 * ka[2, i] + ka[3, i])
                 bounded &= abs(p[i]) <= bound and abs(v[i]) <= bound  # False for NaN too
+            commit_slip(kind, state, param, p, anchor)
             if not bounded:
                 return (DIVERGED, n, (n + (j + 1.0) / substeps) * dt,
                         max(np.max(np.abs(p)), np.max(np.abs(v))))
@@ -150,6 +156,7 @@ def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force
     theta = np.empty(len(start) - 1)
     pf, vf = np.empty(n_modes), np.empty(n_modes)
     ka = np.zeros(4)
+    anchor = np.zeros(kind.size)
     p, v = p_in[0, r], v_in[0, r]
     for n in range(n_out):
         last_sample = n == n_out - 1
@@ -168,7 +175,7 @@ def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force
                     pf[i] = (1.0 - w) * p_in[n, i] + w * p_in[m1, i]
                     vf[i] = (1.0 - w) * v_in[n, i] + w * v_in[m1, i]
                 pf[r], vf[r] = ps, vs
-                term_values(kind, state, power, param, start, pf, vf, theta)
+                term_values(kind, state, power, param, start, pf, vf, theta, anchor)
                 restoring = 0.0
                 for i in range(theta.size):
                     restoring += coeffs[i] * theta[i]
@@ -180,6 +187,8 @@ def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force
                 break
             p = p + h * v + h * h / 6.0 * (ka[0] + ka[1] + ka[2])
             v = v + h / 6.0 * (ka[0] + 2.0 * ka[1] + 2.0 * ka[2] + ka[3])
+            pf[r] = p  # the other modes are at the step's end since the last stage
+            commit_slip(kind, state, param, pf, anchor)
             if not (abs(p) <= bound and abs(v) <= bound):  # False for NaN too
                 return DIVERGED, n, (n + (j + 1.0) / substeps) * dt, max(abs(p), abs(v))
     return OK, n_out - 1, 0.0, 0.0
