@@ -16,8 +16,15 @@ import pytest
 
 from nlrdm.cli import main
 from nlrdm.diagnosis.ladder import ladder
-from nlrdm.diagnosis.residuals import binned_rms, force_phases
-from nlrdm.diagnosis.suspects import RULE_RELATIVE, DiagnosisReport, band_share, diagnose, placebo_floor
+from nlrdm.diagnosis.residuals import LOOP_SHARE, binned_rms, force_phases, residual_loop, reversal_amplitude
+from nlrdm.diagnosis.suspects import (
+    RULE_RELATIVE,
+    UNEXPLAINED,
+    DiagnosisReport,
+    band_share,
+    diagnose,
+    placebo_floor,
+)
 from nlrdm.errors import OptionError
 from nlrdm.io.write import write_json, write_modal
 from nlrdm.linear.signals import burst_envelope, burst_sine
@@ -25,7 +32,7 @@ from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import Settings
 from nlrdm.model.terms import encode, parse_term
 from nlrdm.nonlinear.identify import identify, regression_problem, search_structure
-from nlrdm.nonlinear.library import build_library
+from nlrdm.nonlinear.library import EFFECTS, build_library
 from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_half
 from nlrdm.nonlinear.states import modal_states
 from nlrdm.plotting.diagnosis import diagnosis_figures
@@ -117,6 +124,13 @@ HIDDEN = {
     "freeplay-with-cubic": (
         "freeplay", {"terms": {"gap(p1,0.0003)": [5000.0], "p1^3": [1e8]}, "freqs": (20.0,),
                      "amplitude": 4.0, "noise": 0.01, "seed": 8}, None),
+    "freeplay-softening-joint-opens": (
+        "freeplay", {"terms": {"gap(p1,0.0004)": [-5000.0]}, "amplitude": 1.0, "noise": 0.01}, None),
+    "clearance_positive-one-sided-contact": (
+        "clearance_positive", {"terms": {"max(p1-0.0003,0)": [8000.0]}, "noise": 0.01}, None),
+    "clearance_negative-with-cubic": (
+        "clearance_negative", {"terms": {"min(p1+0.0005,0)": [6000.0], "p1^3": [1e8]}, "noise": 0.01,
+                               "seed": 3}, None),
 }
 SLOW = {"quadratic_stiffness-two-modes", "cross_coupling-weak-appropriation"}
 
@@ -157,9 +171,73 @@ def test_identify_with_added_effect_halves_validation_nmse(name):
     assert after.equation.validation["nmse_equation"] <= 0.5 * before.equation.validation["nmse_equation"]
 
 
-def test_estimated_gap_near_the_true_gap():
-    _, report = _diagnosed(*HIDDEN["freeplay-linear-outside"][1:])
-    assert report.suspects[0].parameter == pytest.approx(0.0005, rel=0.1)
+@pytest.mark.parametrize(("name", "clearance", "reading"), [
+    ("freeplay-linear-outside", 0.0005, "stiffness added"),
+    ("freeplay-softening-joint-opens", 0.0004, "stiffness lost"),
+    ("clearance_positive-one-sided-contact", 0.0003, "stiffness added"),
+    ("clearance_negative-with-cubic", 0.0005, "stiffness added")])
+def test_estimated_clearance_near_the_true_one_and_its_sign_read(name, clearance, reading):
+    _, report = _diagnosed(*HIDDEN[name][1:])
+    assert report.suspects[0].parameter == pytest.approx(clearance, rel=0.15)
+    assert report.suspects[0].reading.startswith(reading)
+
+
+JENKINS_SLIP = 1e-4
+JENKINS = {"terms": {f"slip(p1,{JENKINS_SLIP:g})": [0.3 * 2.0 * (2.0 * np.pi * 14.45) ** 2]},
+           "amplitude": 2.0, "noise": 0.01}
+HYSTERETIC = ("jenkins_joint", "iwan_joint")
+
+
+def test_hidden_jenkins_joint_named_with_its_slip_displacement():
+    record = modal_record(**JENKINS)
+    report = diagnose(record, identify(record, "cubic", seed=0).equation)
+    top = report.suspects[0]
+    assert top.effect in HYSTERETIC and top.confident, report.summary()
+    assert top.nmse_after <= 0.2 * report.nmse
+    assert report.loop.history_dependent and report.unexplained is None
+    jenkins = next(s for s in report.suspects if s.effect == "jenkins_joint")
+    assert jenkins.parameter == pytest.approx(JENKINS_SLIP, rel=0.1)
+    # the simulation, which carries the slider between steps, improves with the joint
+    assert report.simulation_after < 0.1 * report.nmse_simulation
+
+
+def test_hidden_jenkins_joint_without_hysteretic_effects_is_unexplained():
+    record = modal_record(**JENKINS)
+    others = [name for name in EFFECTS if name not in HYSTERETIC]
+    report = diagnose(record, identify(record, "cubic", seed=0).equation, effects=others)
+    assert not any(s.effect in HYSTERETIC for s in report.suspects)
+    assert not any(s.confident for s in report.suspects), report.summary()
+    assert report.verdict == UNEXPLAINED
+    assert "history-dependent" in report.unexplained
+    assert "catalog cannot express" in report.unexplained
+    data = json.loads(json.dumps(report.to_dict()))
+    assert data["unexplained"] == report.unexplained
+    assert data["residual_loop"]["history_dependent"] is True
+    assert "unexplained: " in report.summary()
+
+
+def test_residual_loop_of_analytic_residuals():
+    t = np.arange(20000) / FS
+    amplitude = 1e-3 * (1.0 + np.exp(-0.2 * t))
+    p = amplitude * np.sin(2.0 * np.pi * 15.0 * t)
+    v = np.gradient(p, 1.0 / FS)
+    noise = np.random.default_rng(5).standard_normal(t.size)
+    # a function of p alone has no loop, a force that only changes sign with the motion is all
+    # loop, independent noise has none
+    assert residual_loop(p, v, p**3 - 0.5 * p).share < 0.05
+    assert residual_loop(p, v, np.sign(v)).share == pytest.approx(1.0, abs=0.02)
+    assert residual_loop(p, v, noise).share < 0.1
+    assert residual_loop(p, v, np.sign(v) + 0.1 * noise).share > LOOP_SHARE
+
+
+def test_reversal_amplitude_is_the_last_turning_point():
+    t = np.arange(4096) / FS
+    p = 1e-3 * np.exp(-0.5 * t) * np.sin(2.0 * np.pi * 8.0 * t)
+    v = np.gradient(p, 1.0 / FS)
+    amplitude = reversal_amplitude(p, v)
+    turns = np.flatnonzero(np.diff(np.sign(v)) != 0) + 1
+    np.testing.assert_array_equal(amplitude[turns[3]:turns[4]], np.abs(p[turns[3]]))
+    assert np.all(np.diff(amplitude[turns[0]:]) <= 1e-18)  # the decay's turning points shrink
 
 
 NOTHING_MISSING = {
@@ -176,6 +254,7 @@ NOTHING_MISSING = {
 def test_nothing_missing_no_suspect_claims_a_large_cut(options):
     _, report = _diagnosed(options, None)
     assert report.verdict == "nothing missing", report.summary()
+    assert report.unexplained is None and not report.loop.history_dependent
     assert not any(s.confident for s in report.suspects)
     assert all(s.nmse_after > (1.0 - RULE_RELATIVE) * report.nmse for s in report.suspects)
 

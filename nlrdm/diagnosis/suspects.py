@@ -15,7 +15,13 @@ The rule that makes a suspect *confident*: it must cut the validation NMSE by at
 ``RULE_RELATIVE`` (20 %) relative, and by more than ``RULE_FLOOR_FACTOR`` times the noise floor.
 The floor is what chance buys: the cut obtained by adding the same columns circularly shifted in
 time (``PLACEBO_SHIFTS``), which keeps their spectra and destroys their relation to the residual.
-When no effect passes, the verdict is ``"nothing missing"`` and nothing is suggested.
+When no effect passes, the verdict is ``"nothing missing"`` and nothing is suggested (or
+:data:`UNEXPLAINED`, below).
+
+3. **Can the catalog say it?** When the residual loops against the displacement (it differs
+   between loading and unloading at the same displacement: a history-dependent force,
+   :func:`nlrdm.diagnosis.residuals.residual_loop`) and no confident suspect removes the loop,
+   the report says so in ``unexplained``: the catalog cannot express what the residual shows.
 
 :func:`ladder` climbs from Eq. 14's cubic library: diagnose, accept the confident top suspect,
 refit with ``identify(..., add=[...])``, repeat.
@@ -28,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nlrdm.diagnosis.residuals import Comparison, compare
+from nlrdm.diagnosis.residuals import Comparison, Loop, compare, model_residual, residual_loop
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import DEFAULT_SEED
@@ -47,6 +53,8 @@ RULE_FLOOR_FACTOR = 1.0
 """... and by more than this many times the noise floor (the placebo columns' best cut)."""
 PLACEBO_SHIFTS = (0.19, 0.43, 0.71)
 """Circular shifts of the placebo columns, as fractions of the fitted window."""
+UNEXPLAINED = "history dependence the catalog cannot express"
+"""The verdict when the residual loops and no effect of the catalog passes the rule."""
 IDENTIFIABLE_SHARE = 1e-6
 """A band-limited column below this share of its raw norm carries nothing the data can see."""
 
@@ -70,7 +78,11 @@ class Suspect:
     confident : bool
         Whether the effect passes the rule (see the module docstring).
     parameter : float or None
-        Estimated free parameter (friction smoothing m/s, gap half-width m), if any.
+        Estimated free parameter (friction smoothing m/s, clearance or slip displacement m), if
+        any.
+    reading : str or None
+        What the sign of the fitted coefficients means, for effects whose sign is physics
+        (a clearance that stiffens or softens: :meth:`~nlrdm.nonlinear.library.Effect.reading`).
     """
 
     effect: str
@@ -80,13 +92,16 @@ class Suspect:
     floor: float
     confident: bool
     parameter: float | None = None
+    reading: str | None = None
 
     def to_dict(self) -> dict:
-        """JSON form; ``parameter`` only for effects that have one."""
+        """JSON form; ``parameter`` and ``reading`` only for effects that have one."""
         out = {"effect": self.effect, "terms": list(self.terms), "nmse_after": self.nmse_after,
                "meaning": self.meaning, "floor": self.floor, "confident": self.confident}
         if self.parameter is not None:
             out["parameter"] = self.parameter
+        if self.reading is not None:
+            out["reading"] = self.reading
         return out
 
 
@@ -105,13 +120,17 @@ class DiagnosisReport:
     not_identifiable : tuple of str
         Effects the data cannot reveal.
     verdict : str
-        ``"missing <effect>"`` or ``"nothing missing"``.
+        ``"missing <effect>"``, ``"nothing missing"``, or :data:`UNEXPLAINED` when no effect
+        passes and the residual is history-dependent.
     simulation_after : float or None
         Simulation NMSE (%) with the top suspect added (None if it diverged or none was tried).
     comparison : Comparison
     figures : tuple of str
         Paths of the figures drawn of it (:func:`nlrdm.plotting.diagnosis.diagnosis_figures`),
         set by the caller that drew them.
+    unexplained : str or None
+        Set when the residual is history-dependent and no catalog effect removes its loop: what
+        the residual shows that the catalog cannot express.
     """
 
     nmse: float
@@ -122,6 +141,12 @@ class DiagnosisReport:
     simulation_after: float | None
     comparison: Comparison = field(repr=False)
     figures: tuple[str, ...] = ()
+    unexplained: str | None = None
+
+    @property
+    def loop(self) -> Loop:
+        """How much the model's residual loops against the displacement."""
+        return self.comparison.loop
 
     @property
     def accepted(self) -> Suspect | None:
@@ -141,6 +166,8 @@ class DiagnosisReport:
             "worst_windows": [vars(w) for w in c.windows],
             "residual_by_amplitude": c.by_amplitude.to_dict(),
             "residual_by_velocity": c.by_velocity.to_dict(),
+            "residual_loop": c.loop.to_dict(),
+            "unexplained": self.unexplained,
             "figures": list(self.figures),
         }
 
@@ -151,16 +178,22 @@ class DiagnosisReport:
                  "worst windows: " + ", ".join(
                      f"{w.start_s:.2f}-{w.end_s:.2f} s ({w.phase}, {100 * w.share:.2g} %)"
                      for w in self.comparison.windows)]
+        loop = self.loop
+        lines.append(f"residual loop against displacement: {100 * loop.share:.0f} % of its RMS"
+                     + (" (history-dependent)" if loop.history_dependent else ""))
         for rank, s in enumerate(self.suspects, start=1):
             par = "" if s.parameter is None else f" (parameter {s.parameter:.3g})"
             mark = "*" if s.confident else " "
+            reading = "" if s.reading is None else f" [{s.reading}]"
             lines.append(f"{mark}{rank}. {s.effect}{par}: NMSE {self.nmse:.4g} -> "
-                         f"{s.nmse_after:.4g} % (floor {s.floor:.2g}) — {s.meaning}")
+                         f"{s.nmse_after:.4g} % (floor {s.floor:.2g}) — {s.meaning}{reading}")
         if self.not_identifiable:
             lines.append("not identifiable from accelerations: " + ", ".join(self.not_identifiable))
         if self.accepted and self.simulation_after is not None:
             lines.append(f"simulation NMSE with {self.accepted.effect}: {self.simulation_after:.4g} %")
         lines.append(f"verdict: {self.verdict}")
+        if self.unexplained:
+            lines.append(f"unexplained: {self.unexplained}")
         if self.figures:
             lines.append("figures: " + ", ".join(self.figures))
         return "\n".join(lines)
@@ -306,14 +339,17 @@ def _suspect(ctx: _Context, name: str, nmse_before: float) -> Suspect | None:
     floor = placebo_floor(problem, len(terms), nmse_before)
     cut = nmse_before - selection.nmse_valid
     confident = cut >= RULE_RELATIVE * nmse_before and cut > RULE_FLOOR_FACTOR * floor
+    reading = entry.reading([selection.coefficients[t.name] for t in terms])
     return Suspect(name, tuple(t.name for t in terms), selection.nmse_valid, entry.meaning, floor,
-                   bool(confident), param)
+                   bool(confident), param, reading)
 
 
-def find_suspects(ctx: _Context, nmse_before: float) -> tuple[tuple[Suspect, ...], tuple[str, ...]]:
-    """Every catalog effect not in the model, tried and ranked; and those the data cannot reveal."""
+def find_suspects(ctx: _Context, nmse_before: float, effects: Sequence[str] | None = None
+                  ) -> tuple[tuple[Suspect, ...], tuple[str, ...]]:
+    """The candidate effects (default: the catalog) not in the model, tried and ranked; and those
+    the data cannot reveal."""
     suspects, hidden = [], []
-    for name in EFFECTS:
+    for name in EFFECTS if effects is None else [effect(e).name for e in effects]:
         if name in ctx.present:
             continue
         if not _visible(ctx, name) or not EFFECTS[name].identifiable:
@@ -326,7 +362,7 @@ def find_suspects(ctx: _Context, nmse_before: float) -> tuple[tuple[Suspect, ...
 
 
 def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = None,
-             start: float | None = None) -> DiagnosisReport:
+             start: float | None = None, effects: Sequence[str] | None = None) -> DiagnosisReport:
     """Compare a modal equation with the measurement and name the effect it is missing.
 
     Parameters
@@ -341,6 +377,8 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
     start : float, optional
         First fitted time (s), as given to :func:`~nlrdm.nonlinear.identify.identify`; default
         the model's ``settings.start`` if recorded, else the pipeline's (half the peak response).
+    effects : sequence of str, optional
+        The candidate effects to try; default every effect of the catalog.
 
     Returns
     -------
@@ -349,14 +387,21 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
     ctx = _context(record, equation, seed, start)
     problem, selection = _fit(ctx)
     simulated, scores = simulation_scores(record, ctx.states, problem, selection)
-    suspects, hidden = find_suspects(ctx, selection.nmse_valid)
-    verdict = f"missing {suspects[0].effect}" if suspects and suspects[0].confident else "nothing missing"
+    suspects, hidden = find_suspects(ctx, selection.nmse_valid, effects)
     after = _simulation_after(ctx, suspects[0]) if suspects else None
     freq = float(np.sqrt(selection.forced["k"] / equation.mass) / (2.0 * np.pi)) \
         if selection.forced["k"] > 0 else equation.frequency_hz
     comparison = compare(ctx.record, ctx.states, problem, selection, simulated, freq)
+    unexplained = _unexplained(ctx, comparison.loop, suspects)
     return DiagnosisReport(selection.nmse_valid, scores["nmse_simulation"], suspects, hidden,
-                           verdict, after, comparison)
+                           _verdict(suspects, unexplained), after, comparison,
+                           unexplained=unexplained)
+
+
+def _verdict(suspects: Sequence[Suspect], unexplained: str | None) -> str:
+    if suspects and suspects[0].confident:
+        return f"missing {suspects[0].effect}"
+    return "nothing missing" if unexplained is None else UNEXPLAINED
 
 
 def _simulation_after(ctx: _Context, suspect: Suspect) -> float | None:
@@ -364,3 +409,27 @@ def _simulation_after(ctx: _Context, suspect: Suspect) -> float | None:
     return simulation_scores(ctx.record, ctx.states, problem, selection)[1]["nmse_simulation"]
 
 
+def _loop_after(ctx: _Context, suspect: Suspect) -> Loop:
+    """The residual loop of the model with ``suspect``'s terms added."""
+    problem, selection = _fit(ctx, [parse_term(n) for n in suspect.terms])
+    rows, r = ctx.states.window, ctx.record.mode - 1
+    return residual_loop(ctx.states.p[rows, r], ctx.states.v[rows, r],
+                         model_residual(problem, selection))
+
+
+def _unexplained(ctx: _Context, loop: Loop, suspects: Sequence[Suspect]) -> str | None:
+    """What the catalog cannot express: a history-dependent residual no confident suspect removes."""
+    if not loop.history_dependent:
+        return None
+    shows = (f"the residual loops against the displacement ({100 * loop.share:.0f} % of its RMS "
+             f"differs between loading and unloading at the same displacement and amplitude): "
+             f"a history-dependent force")
+    top = suspects[0] if suspects and suspects[0].confident else None
+    if top is None:
+        return (f"{shows}; no effect of the catalog cuts the error by the rule: the catalog "
+                f"cannot express it")
+    after = _loop_after(ctx, top)
+    if not after.history_dependent:
+        return None
+    return (f"{shows}; the best effect of the catalog, {top.effect}, leaves "
+            f"{100 * after.share:.0f} % of its residual looping: the catalog cannot express it all")
