@@ -104,3 +104,21 @@ def test_a_diverging_model_scores_inf_and_is_flagged():
                             windows, DT)
     assert error.diverged.tolist() == [False, True]
     assert np.isinf(error.nmse[1]) and np.isfinite(error.nmse[0])
+
+
+def test_noise_free_jenkins_truth_scores_zero_from_the_measured_slider_positions():
+    """Each window's slider starts where the measured history left it, not at rest."""
+    n, slip = 4096, 1e-3
+    t = np.arange(n) * DT
+    force = 8.0 * np.sin(2 * np.pi * 14.0 * t) * np.minimum(t, 1.0)
+    zeros = np.zeros((n, 1))
+    code = encode([parse_term(f"slip(p1,{slip:g})")])
+    truth = np.array([0.5 * K])
+    measured = simulate_equation(M, C, K, code, truth, 1, force, zeros, zeros, DT, substeps=32)
+    p, v = measured.p[:, None], measured.v[:, None]
+    assert 1.5 * slip < np.max(np.abs(p)) < 3.0 * slip  # it slips, and remembers for cycles
+    rows = np.arange(200, 4000)
+    windows = shooting_windows(n, rows, rows[::2], window_length(14.0, DT))
+    error = windowed_errors(M, C, K, code, truth, 1, force, p, v, p[:, 0], windows, DT)
+    # every slider at rest at each window's start instead scores 0.22 %
+    assert error.nmse[0] < 1e-4

@@ -331,6 +331,32 @@ def term_values(kind, state, power, param, start, p, v, out,
         out[j] = value
 
 
+def slider_positions(kind: np.ndarray, state: np.ndarray, param: np.ndarray, p: np.ndarray,
+                     rows: np.ndarray) -> np.ndarray:
+    """Slider position of each ``slip`` factor at ``rows`` of a displacement history.
+
+    Parameters
+    ----------
+    kind, state, param : ndarray, shape (n_factors,)
+        Encoded factors (:func:`encode`).
+    p : ndarray, shape (N, R)
+        Modal displacements (m), every slider at 0 at the first sample.
+    rows : ndarray of int, shape (n_rows,)
+        Samples where the positions are wanted (e.g. where an integration starts).
+
+    Returns
+    -------
+    ndarray, shape (n_rows, n_factors)
+        ``z = p - s`` (m) for ``slip`` factors, the ``anchor`` that :func:`term_values` reads; 0
+        for the other factors.
+    """
+    out = np.zeros((len(rows), kind.size))
+    for i in np.flatnonzero(kind == _SLIP):
+        column = np.ascontiguousarray(p[:, state[i]], dtype=float)
+        out[:, i] = (column - stop_operator(column, float(param[i])))[rows]
+    return out
+
+
 @njit(cache=True)
 def commit_slip(kind, state, param, p, anchor):  # pragma: no cover - compiled
     """Move each ``slip`` factor's slider (``anchor``, m) to the end of a step at displacement ``p``.

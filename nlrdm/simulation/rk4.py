@@ -7,7 +7,9 @@ Physical finite-element models are integrated by :mod:`study.rigs.newmark`.
 
 History-dependent ``slip`` factors (a Jenkins element's slider) carry their slider position
 between steps: the four stages of a step read it as the step began, and it is committed at the
-step's end (:func:`nlrdm.model.terms.commit_slip`); every slider starts at 0.
+step's end (:func:`nlrdm.model.terms.commit_slip`); every slider starts at 0 (at rest), except
+in a window started from the measured state (:mod:`nlrdm.simulation.shooting`), where it starts
+where the measured history left it (:func:`nlrdm.model.terms.slider_positions`).
 
 Forces are given at the output samples and interpolated linearly within a step. A response
 that becomes non-finite or exceeds ``bound`` raises :class:`~nlrdm.errors.IntegrationError`
@@ -145,18 +147,20 @@ def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, 
 
 @njit(cache=True)
 def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force, p_in, v_in, dt,
-                  substeps, bound, p_out, v_out, a_out):  # pragma: no cover - compiled
+                  substeps, bound, p_out, v_out, a_out,
+                  anchor0=None):  # pragma: no cover - compiled
     """RK4 on one modal equation; return (status, last good output index, time, max |p|, |v|).
 
     The other modes are interpolated linearly between samples. One flat loop, no calls but
-    ``term_values``: calls passing arrays cost more than a whole stage here.
+    ``term_values``: calls passing arrays cost more than a whole stage here. ``anchor0``
+    (n_factors,) is the initial slider position of each ``slip`` factor (default 0: at rest).
     """
     n_out, n_modes = p_in.shape
     h = dt / substeps
     theta = np.empty(len(start) - 1)
     pf, vf = np.empty(n_modes), np.empty(n_modes)
     ka = np.zeros(4)
-    anchor = np.zeros(kind.size)
+    anchor = np.zeros(kind.size) if anchor0 is None else anchor0.copy()
     p, v = p_in[0, r], v_in[0, r]
     for n in range(n_out):
         last_sample = n == n_out - 1

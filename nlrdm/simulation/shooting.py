@@ -3,7 +3,8 @@
 The fitted part of a record is cut into contiguous windows a few cycles long. In each window the
 equation ``m a + c v + k p + sum_j A_j term_j(p, v) = f`` (one row of Eq. 15) is integrated by
 the compiled RK4 of :mod:`nlrdm.simulation.rk4`, started from the measured state at the window's
-first sample, with the other modes' measured responses as inputs. The squared differences from
+first sample (a ``slip`` factor's slider where the measured history left it), with the other
+modes' measured responses as inputs. The squared differences from
 the measured displacement are summed over the validation samples of every window.
 
 A window only has a few cycles to drift in, so a stiffness error of a fraction of a percent does
@@ -25,7 +26,7 @@ from numpy.typing import ArrayLike
 
 from nlrdm.errors import OptionError
 from nlrdm.metrics import nmse_from_sse
-from nlrdm.model.terms import TermCode
+from nlrdm.model.terms import TermCode, slider_positions
 from nlrdm.simulation.rk4 import _equation_inputs, _equation_rk4, _positive, flat_codes
 from nlrdm.simulation.stepping import OK
 
@@ -129,8 +130,11 @@ def window_length(freq_hz: float, dt: float, cycles: float = DEFAULT_CYCLES) -> 
 @njit(cache=True, parallel=True)
 def _windows_sse(mass, c, k, kind, state, power, param, start, factor_offset, term_offset,
                  coeffs, r, force, p_in, v_in, measured, weight, dt, substeps, bound, w_start,
-                 w_end, sse):  # pragma: no cover - compiled
-    """Squared error of model m in window w into ``sse[m, w]`` (``inf`` if it diverged)."""
+                 w_end, anchors, sse):  # pragma: no cover - compiled
+    """Squared error of model m in window w into ``sse[m, w]`` (``inf`` if it diverged).
+
+    ``anchors[w]`` holds every factor's slider position at window w's first sample.
+    """
     n_windows = w_start.size
     for job in prange(c.size * n_windows):
         m, w = job // n_windows, job % n_windows
@@ -143,7 +147,7 @@ def _windows_sse(mass, c, k, kind, state, power, param, start, factor_offset, te
         status, _, _, _ = _equation_rk4(
             mass, c[m], k[m], kind[f0:f1], state[f0:f1], power[f0:f1], param[f0:f1],
             start[t0 + m:t1 + m + 1], coeffs[t0:t1], r, force[s0:s1], p_in[s0:s1], v_in[s0:s1],
-            dt, substeps, bound, p_out, v_out, a_out)
+            dt, substeps, bound, p_out, v_out, a_out, anchors[w, f0:f1])
         if status != OK:
             sse[m, w] = np.inf
             continue
@@ -206,7 +210,7 @@ def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coe
     sse = np.zeros((n_models, windows.n_windows))
     _windows_sse(mass, c, k, *flat, factor_offset, term_offset, coeffs[coeffs != 0.0], r, force,
                  p_in, v_in, measured, windows.scored, dt, substeps, bound, windows.start,
-                 windows.end, sse)
+                 windows.end, slider_positions(flat[0], flat[1], flat[3], p_in, windows.start), sse)
     return WindowedError(nmse=nmse_from_sse(sse.sum(axis=1), _scored_measurement(measured, windows)),
                          diverged=~np.isfinite(sse).all(axis=1), n_windows=windows.n_windows)
 
