@@ -37,7 +37,8 @@ _NAME_ORDER = ("p", "absp", "gap", "above", "below", "slip", "v", "absv", "sign"
 DISPLACEMENT_KINDS = _NAME_ORDER[:6]
 _POWERED_KINDS = ("p", "absp", "v", "absv")
 _PARAMETER_KINDS = ("tanh", "gap", "above", "below", "slip")
-_SLIP = KINDS.index("slip")
+#: Code of the history-dependent ``slip`` kind in compiled evaluation.
+SLIP_CODE = KINDS.index("slip")
 
 
 @dataclass(frozen=True)
@@ -351,7 +352,7 @@ def slider_positions(kind: np.ndarray, state: np.ndarray, param: np.ndarray, p: 
         for the other factors.
     """
     out = np.zeros((len(rows), kind.size))
-    for i in np.flatnonzero(kind == _SLIP):
+    for i in np.flatnonzero(kind == SLIP_CODE):
         column = np.ascontiguousarray(p[:, state[i]], dtype=float)
         out[:, i] = (column - stop_operator(column, float(param[i])))[rows]
     return out
@@ -364,6 +365,6 @@ def commit_slip(kind, state, param, p, anchor):  # pragma: no cover - compiled
     ``p`` has shape (R,), ``anchor`` (n_factors,); other factors' entries are left alone.
     """
     for i in range(kind.size):
-        if kind[i] == _SLIP:
+        if kind[i] == SLIP_CODE:
             x = p[state[i]]
             anchor[i] = x - min(max(x - anchor[i], -param[i]), param[i])

@@ -26,7 +26,7 @@ from numba import njit, prange
 from numpy.typing import ArrayLike
 
 from nlrdm.errors import IntegrationError, OptionError
-from nlrdm.model.terms import TermCode, commit_slip, term_values
+from nlrdm.model.terms import SLIP_CODE, TermCode, commit_slip, term_values
 from nlrdm.simulation.stepping import DIVERGED, OK, finite_or_inf, initial_state, step_size
 
 
@@ -105,6 +105,7 @@ def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, 
     ps, vs = np.empty(n_modes), np.empty(n_modes)
     ka = np.zeros((4, n_modes))
     anchor = np.zeros(kind.size)
+    slipping = np.any(kind == SLIP_CODE)
     for n in range(n_out):
         last_sample = n == n_out - 1
         m1 = min(n + 1, n_out - 1)
@@ -138,7 +139,8 @@ def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, 
                 p[i] += h * v[i] + h * h / 6.0 * (ka[0, i] + ka[1, i] + ka[2, i])
                 v[i] += h / 6.0 * (ka[0, i] + 2.0 * ka[1, i] + 2.0 * ka[2, i] + ka[3, i])
                 bounded &= abs(p[i]) <= bound and abs(v[i]) <= bound  # False for NaN too
-            commit_slip(kind, state, param, p, anchor)
+            if slipping:
+                commit_slip(kind, state, param, p, anchor)
             if not bounded:
                 return (DIVERGED, n, (n + (j + 1.0) / substeps) * dt,
                         max(np.max(np.abs(p)), np.max(np.abs(v))))
@@ -161,6 +163,7 @@ def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force
     pf, vf = np.empty(n_modes), np.empty(n_modes)
     ka = np.zeros(4)
     anchor = np.zeros(kind.size) if anchor0 is None else anchor0.copy()
+    slipping = np.any(kind == SLIP_CODE)
     p, v = p_in[0, r], v_in[0, r]
     for n in range(n_out):
         last_sample = n == n_out - 1
@@ -191,8 +194,9 @@ def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force
                 break
             p = p + h * v + h * h / 6.0 * (ka[0] + ka[1] + ka[2])
             v = v + h / 6.0 * (ka[0] + 2.0 * ka[1] + 2.0 * ka[2] + ka[3])
-            pf[r] = p  # the other modes are at the step's end since the last stage
-            commit_slip(kind, state, param, pf, anchor)
+            if slipping:
+                pf[r] = p  # the other modes are at the step's end since the last stage
+                commit_slip(kind, state, param, pf, anchor)
             if not (abs(p) <= bound and abs(v) <= bound):  # False for NaN too
                 return DIVERGED, n, (n + (j + 1.0) / substeps) * dt, max(abs(p), abs(v))
     return OK, n_out - 1, 0.0, 0.0
