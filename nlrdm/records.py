@@ -55,6 +55,10 @@ class PhysicalRecord:
         0-based index of the sensor collocated with each shaker (driving points); distinct.
     source : str
         Where the record came from (file name), used in messages.
+    reference : ndarray, shape (N, n_ref), optional
+        The signal generator's output (e.g. a shaker drive voltage): the cleanest signal to find
+        a multisine's period or a sweep's profile in. Not part of the ``.npz`` format (read from
+        ``.mat`` files that hold it).
     """
 
     t: np.ndarray
@@ -62,6 +66,7 @@ class PhysicalRecord:
     accel: np.ndarray
     shaker_sensor: np.ndarray
     source: str = "record"
+    reference: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         src = self.source
@@ -72,8 +77,10 @@ class PhysicalRecord:
         for key, array, channel in (("force", force, "shaker"), ("accel", accel, "sensor")):
             if all(_is_constant(column) for column in array.T):
                 raise RecordError(f"{src}: '{key}' is zero or constant on every {channel}")
+        reference = (None if self.reference is None
+                     else _samples(self.reference, "reference", "(N, n_ref)", t.size, src))
         for name, value in (("t", t), ("force", force), ("accel", accel),
-                            ("shaker_sensor", sensors)):
+                            ("shaker_sensor", sensors), ("reference", reference)):
             object.__setattr__(self, name, value)
 
     @property

@@ -2,7 +2,7 @@
 
 Formats, chosen by the file suffix: ``.npz`` with exactly the keys of DESIGN.md; ``.csv`` /
 ``.txt`` with a header (convention in :mod:`nlrdm.io.formats`); ``.uff`` / ``.unv`` UFF 58 time
-series (physical records only). What makes a record valid is :mod:`nlrdm.records`'; its
+series and ``.mat`` MATLAB files (:mod:`nlrdm.io.mat`; physical records only). What makes a record valid is :mod:`nlrdm.records`'; its
 :class:`PhysicalRecord` and :class:`ModalRecord` are re-exported here. Every problem with a file
 is a :class:`~nlrdm.errors.RecordError` naming the file. Every writer is atomic: a temporary
 file in the same folder, fsync, then ``os.replace``; a reader never sees half a file.
@@ -24,11 +24,13 @@ from nlrdm.io.budget import (
     MAX_INTEGER_DIGITS,
     MAX_JSON_BYTES,
     MAX_JSON_DEPTH,
+    MAX_RECORD_BYTES,
     MAX_TEXT_BYTES,
     check_size,
     quoted,
 )
 from nlrdm.io.formats import read_csv, read_uff
+from nlrdm.io.mat import MatVariables, read_mat_arrays
 from nlrdm.io.npz import read_npz
 from nlrdm.records import (
     MODAL_KEYS,
@@ -140,7 +142,7 @@ def _kind(arrays: dict[str, Any], path: Path) -> str:
     keys = set(arrays)
     if keys & {"mass", "mode", *MODAL_OPTIONAL_KEYS}:
         return "modal"
-    if "shaker_sensor" in keys or file_format(path) in ("csv", "uff"):
+    if "shaker_sensor" in keys or file_format(path) in ("csv", "uff", "mat"):
         return "physical"
     raise RecordError(f"{path}: neither a physical record ('shaker_sensor') nor a modal one "
                       f"('mass', 'mode'); keys {sorted(keys)}")
@@ -149,7 +151,8 @@ def _kind(arrays: dict[str, Any], path: Path) -> str:
 def read_record(path: PathLike, *, kind: str | None = None,
                 shaker_sensor: Sequence[int] | None = None,
                 mass: Sequence[float] | None = None,
-                mode: int | None = None) -> PhysicalRecord | ModalRecord:
+                mode: int | None = None,
+                mat: MatVariables | None = None) -> PhysicalRecord | ModalRecord:
     """Read a physical or modal record, whichever the file holds (see :func:`kind_of`).
 
     Parameters
@@ -162,6 +165,10 @@ def read_record(path: PathLike, *, kind: str | None = None,
         Options of :func:`read_physical` and :func:`read_modal`. A CSV that says nothing of its
         kind is read as modal when ``mass`` or ``mode`` is given (or ``kind="modal"``); an
         option for the other kind of record raises OptionError.
+    mat : MatVariables, optional
+        Which variables of a ``.mat`` file are force, acceleration, sampling rate and generator
+        reference (default: the F-16 benchmark's ``Force``, ``Acceleration``, ``Fs``,
+        ``Voltage``).
     """
     if kind not in (None, "physical", "modal"):
         raise OptionError(f"record kind {kind!r} is not 'physical' or 'modal'")
@@ -170,7 +177,7 @@ def read_record(path: PathLike, *, kind: str | None = None,
         raise OptionError("give 'shaker_sensor' (physical record) or 'mass'/'mode' (modal "
                           "record), not both")
     path = Path(path)
-    arrays = _raw_arrays(path, collocate=shaker_sensor is None)
+    arrays = _raw_arrays(path, collocate=shaker_sensor is None, mat=mat)
     found = _kind(arrays, path)
     says_nothing = file_format(path) == "csv" and not set(arrays) & {"shaker_sensor", "mass", "mode",
                                                                  *MODAL_OPTIONAL_KEYS}
@@ -246,7 +253,7 @@ def _physical(arrays: dict[str, Any], path: Path,
               shaker_sensor: Sequence[int] | None) -> PhysicalRecord:
     if shaker_sensor is not None:
         arrays["shaker_sensor"] = np.asarray(shaker_sensor)
-    _exact_keys(arrays, PHYSICAL_KEYS, (), path)
+    _exact_keys(arrays, PHYSICAL_KEYS, ("reference",) if file_format(path) == "mat" else (), path)
     return PhysicalRecord(**arrays, source=str(path))
 
 
@@ -273,10 +280,11 @@ def _exact_keys(arrays: dict, required: Sequence[str], optional: Sequence[str],
 
 def file_format(path: Path) -> str:
     suffix = path.suffix.lower()
-    known = {".npz": "npz", ".csv": "csv", ".txt": "csv", ".uff": "uff", ".unv": "uff"}
+    known = {".npz": "npz", ".csv": "csv", ".txt": "csv", ".uff": "uff", ".unv": "uff",
+             ".mat": "mat"}
     if suffix not in known:
         raise RecordError(f"{path}: unknown record format {suffix!r} (use .npz, .csv, .txt, "
-                          ".uff or .unv)")
+                          ".uff, .unv or .mat)")
     return known[suffix]
 
 
@@ -289,12 +297,15 @@ def _check_file(path: Path, what: str = "record file") -> None:
         raise RecordError(f"{path}: empty file")
 
 
-def _raw_arrays(path: Path, collocate: bool) -> dict[str, Any]:
+def _raw_arrays(path: Path, collocate: bool, mat: MatVariables | None = None) -> dict[str, Any]:
     kind = file_format(path)
     _check_file(path)
     try:
         if kind == "npz":
             return read_npz(path)
+        if kind == "mat":
+            check_size(path, MAX_RECORD_BYTES)
+            return read_mat_arrays(path, mat)
         if kind != "npz":
             check_size(path, MAX_TEXT_BYTES)
         if kind == "csv":

@@ -48,7 +48,10 @@ class FRF:
         Sum over shakers of the force auto spectra per segment (N^2, FFT scaling): where the
         structure was excited.
     n_averages : int
-        Segments averaged (over all records).
+        Segments (or periods) averaged (over all records).
+    var_H : ndarray, shape (F, n_sensors, S), optional
+        Noise variance of ``H`` per line, when the estimator measures it (multisine: from the
+        period-to-period scatter); None otherwise.
     """
 
     freq_hz: np.ndarray
@@ -56,6 +59,7 @@ class FRF:
     coherence: np.ndarray
     force_power: np.ndarray
     n_averages: int
+    var_H: np.ndarray | None = None
 
     def band(self, band_hz: tuple[float, float]) -> FRF:
         """The part of the FRF with ``band_hz[0] <= f <= band_hz[1]`` (Hz)."""
@@ -63,7 +67,7 @@ class FRF:
         if keep.sum() < 2:
             raise OptionError(f"band {band_hz} Hz holds fewer than 2 frequency lines")
         return FRF(self.freq_hz[keep], self.H[keep], self.coherence[keep], self.force_power[keep],
-                   self.n_averages)
+                   self.n_averages, None if self.var_H is None else self.var_H[keep])
 
 
 def h1_frf(records: Sequence[TimeRecord], nfft: int | None = None, window: str = "boxcar",
