@@ -310,7 +310,7 @@ def _file_cases(tmp: Path) -> dict[str, tuple[Path, str]]:
     empty = tmp / "empty.npz"
     empty.touch()
     (tmp / "folder.npz").mkdir()
-    unknown = tmp / "record.mat"
+    unknown = tmp / "record.h5"
     unknown.write_bytes(b"MATLAB")
     return {
         "missing file": (tmp / "absent.npz", "no such file"),
@@ -321,7 +321,7 @@ def _file_cases(tmp: Path) -> dict[str, tuple[Path, str]]:
         "pickled": (pickled, "key 'accel' cannot be read"),
         "single npy": (single, "a single .npy array"),
         "truncated": (truncated, "not a readable .npz archive|cannot be read"),
-        "unknown suffix": (unknown, "unknown record format '.mat'"),
+        "unknown suffix": (unknown, "unknown record format '.h5'"),
     }
 
 

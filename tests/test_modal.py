@@ -85,10 +85,12 @@ def test_json_round_trip_and_file(tmp_path, noisy_model):
     model = dataclasses.replace(noisy_model, nonlinear=np.array([1, 0, 1, 0, 0], dtype=bool))
     obj = model.to_dict()
     assert set(obj["modes"][0]) == {"frequency_hz", "damping_ratio", "modal_mass", "shape",
-                                    "shape_at_shakers", "appropriation", "nonlinear"}
+                                    "shape_at_shakers", "appropriation", "nonlinear", "flags"}
+    assert obj["estimation"]["frf_estimator"].startswith("burst excitation: H1")
     back = ModalModel.from_dict(obj)
     np.testing.assert_array_equal(back.shapes, model.shapes)
     np.testing.assert_array_equal(back.nonlinear, model.nonlinear)
+    assert back.flags == model.flags and back.estimation == model.estimation
     model.save(tmp_path / "modal.json")
     np.testing.assert_array_equal(ModalModel.load(tmp_path / "modal.json").freq_hz, model.freq_hz)
     with pytest.raises(RecordError, match="malformed"):

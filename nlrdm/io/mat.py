@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import scipy.io
+from scipy.io.matlab import MatReadError
 
 from nlrdm.errors import MissingDependencyError, OptionError, RecordError
 
@@ -104,7 +105,7 @@ def _load(path: Path) -> dict[str, np.ndarray]:
         raw = scipy.io.loadmat(path)
     except NotImplementedError:       # scipy's answer to a v7.3 file
         return _load_hdf5(path)
-    except (ValueError, OSError, TypeError) as err:
+    except (MatReadError, ValueError, OSError, TypeError) as err:
         raise RecordError(f"{path}: not a readable .mat file ({_first_line(err)})") from None
     return {key: value for key, value in raw.items()
             if not key.startswith("__") and isinstance(value, np.ndarray)

@@ -70,6 +70,16 @@ class FRF:
                    self.n_averages, None if self.var_H is None else self.var_H[keep])
 
 
+def reference_signal(record: TimeRecord) -> np.ndarray:
+    """The record's generator signal (N,) when it has one (``reference``), else shaker 1's force.
+
+    The generator signal is the cleanest place to find a multisine's period or a sweep's
+    profile: the force drops at resonances (shaker-structure interaction).
+    """
+    ref = getattr(record, "reference", None)
+    return np.asarray(record.force)[:, 0] if ref is None else np.asarray(ref)[:, 0]
+
+
 def h1_frf(records: Sequence[TimeRecord], nfft: int | None = None, window: str = "boxcar",
            overlap: float = 0.0) -> FRF:
     """H1 FRF matrix and multiple coherence, averaged over records and segments.

@@ -1,9 +1,12 @@
-"""Linear modal model from burst-random records: poles, real mode shapes, modal masses.
+"""Linear modal model from vibration records: poles, real mode shapes, modal masses.
 
-Pipeline of :func:`estimate_modal_model`: H1 FRF matrix (``nlrdm.linear.frf``) -> PolyMAX stabilization
-and automatic pole picking (``nlrdm.linear.polymax``) -> LSFD residues at every sensor/shaker with
-lower and upper residual terms -> real normal-mode shapes and modal masses -> MMIF force
-patterns (``nlrdm.linear.appropriation``).
+Pipeline of :func:`analyse_modal`: the FRF estimator that fits the excitation
+(``nlrdm.linear.excitation``: multisine, sweep, burst or continuous random) -> poles: with two
+or more shakers PolyMAX stabilization and picking (``nlrdm.linear.polymax``), with one shaker
+the single-reference estimator (``nlrdm.linear.poles``) -> LSFD residues at every sensor/shaker
+with lower and upper residual terms -> real normal-mode shapes and modal masses -> MMIF force
+patterns (``nlrdm.linear.appropriation``). The default band is the whole excited band with no
+inward margin; a mode near its edge is reported with a flag, never dropped in silence.
 
 Shape convention (the whole project): each shape is scaled to unit maximum absolute value over
 the sensors and is positive at the sensor collocated with shaker 1; ``modal_mass`` is
@@ -14,6 +17,7 @@ its real part kept.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,8 +27,10 @@ import numpy as np
 from nlrdm.errors import IdentificationError, OptionError, RecordError
 from nlrdm.io.write import write_json
 from nlrdm.linear.appropriation import force_pattern
-from nlrdm.linear.frf import FRF, TimeRecord, h1_frf
-from nlrdm.linear.polymax import pick_poles, stabilization_diagram
+from nlrdm.linear.excitation import FRFEstimate, estimate_frf, excited_band
+from nlrdm.linear.frf import FRF, TimeRecord
+from nlrdm.linear.polymax import PickedPoles, Stabilization, pick_poles, stabilization_diagram
+from nlrdm.linear.poles import Diagram, accelerance_basis, estimate_poles, mode_flags
 from nlrdm.scale import check_scale
 
 _JSON_KEYS = {"freq_hz": "frequency_hz", "zeta": "damping_ratio", "modal_mass": "modal_mass",
@@ -53,6 +59,11 @@ class ModalModel:
         MMIF force patterns, shaker 1 = 1.
     nonlinear : ndarray, shape (n,) bool
         Modes found to violate homogeneity.
+    flags : tuple of tuple of str
+        Per mode, the reasons to doubt it ("near band edge", "outside band", "intermittent",
+        "damping uncertain", "complex shape", ...); empty for a sound mode.
+    estimation : dict
+        How the model was obtained (excitation, FRF estimator, band, checks); JSON-ready.
     """
 
     freq_hz: np.ndarray
@@ -62,11 +73,17 @@ class ModalModel:
     shapes_at_shakers: np.ndarray
     appropriation: np.ndarray
     nonlinear: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    flags: tuple[tuple[str, ...], ...] = ()
+    estimation: dict = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         n = np.asarray(self.freq_hz).size
         if np.asarray(self.nonlinear).size == 0:
             object.__setattr__(self, "nonlinear", np.zeros(n, dtype=bool))
+        if len(self.flags) == 0:
+            object.__setattr__(self, "flags", ((),) * n)
+        if len(self.flags) != n:
+            raise RecordError(f"modal model: flags must have {n} entries")
         for name in ("zeta", "modal_mass", "nonlinear"):
             if np.asarray(getattr(self, name)).shape != (n,):
                 raise RecordError(f"modal model: {name} must have shape ({n},)")
@@ -87,12 +104,15 @@ class ModalModel:
 
     def summary(self) -> str:
         """Readable table of the modes (the command line's text output)."""
-        lines = ["mode  frequency_hz  damping_%  modal_mass_kg  appropriation  nonlinear"]
+        lines = []
+        if "frf_estimator" in self.estimation:
+            lines.append(f"FRF: {self.estimation['frf_estimator']}")
+        lines.append("mode  frequency_hz  damping_%  modal_mass_kg  appropriation  nonlinear  flags")
         for r in range(self.freq_hz.size):
             pattern = ":".join(f"{p:.2f}" for p in self.appropriation[:, r])
             lines.append(f"{r + 1:>4}  {self.freq_hz[r]:>12.4f}  {100 * self.zeta[r]:>9.3f}  "
                          f"{self.modal_mass[r]:>13.4f}  {pattern:>13}  "
-                         f"{'yes' if self.nonlinear[r] else 'no':>9}")
+                         f"{'yes' if self.nonlinear[r] else 'no':>9}  {'; '.join(self.flags[r])}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -103,8 +123,10 @@ class ModalModel:
                            "shape": self.shapes[:, r].tolist(),
                            "shape_at_shakers": self.shapes_at_shakers[:, r].tolist(),
                            "appropriation": self.appropriation[:, r].tolist(),
-                           "nonlinear": bool(self.nonlinear[r])}
-                          for r in range(self.freq_hz.size)]}
+                           "nonlinear": bool(self.nonlinear[r]),
+                           "flags": list(self.flags[r])}
+                          for r in range(self.freq_hz.size)],
+                **({"estimation": self.estimation} if self.estimation else {})}
 
     @classmethod
     def from_dict(cls, obj: dict) -> ModalModel:
@@ -114,7 +136,9 @@ class ModalModel:
             col = lambda key: np.array([m[key] for m in modes], dtype=float)  # noqa: E731
             return cls(col("frequency_hz"), col("damping_ratio"), col("modal_mass"),
                        col("shape").T, col("shape_at_shakers").T, col("appropriation").T,
-                       np.array([bool(m.get("nonlinear", False)) for m in modes]))
+                       np.array([bool(m.get("nonlinear", False)) for m in modes]),
+                       tuple(tuple(str(f) for f in m.get("flags", ())) for m in modes),
+                       dict(obj.get("estimation", {})))
         except (KeyError, TypeError, ValueError) as exc:
             raise RecordError(f"modal model JSON is malformed: {exc}") from exc
 
@@ -154,7 +178,7 @@ class Residues:
 
     def synthesize(self, freq_hz: np.ndarray) -> np.ndarray:
         """Accelerance (F, n_sensors, S) of the fitted model."""
-        basis = _basis(2 * np.pi * np.asarray(freq_hz), self.pole)
+        basis = accelerance_basis(2 * np.pi * np.asarray(freq_hz), self.pole)
         coef = np.concatenate([self.residue.real, self.residue.imag, self.lower,
                                self.upper[None]])
         return np.einsum("fk,kos->fos", basis, coef)
@@ -183,7 +207,7 @@ def lsfd(frf: FRF, poles: np.ndarray, band_hz: tuple[float, float]) -> Residues:
     Residues
     """
     sub = frf.band(band_hz)
-    basis = _basis(2 * np.pi * sub.freq_hz, poles)                       # (F, 2n+3)
+    basis = accelerance_basis(2 * np.pi * sub.freq_hz, poles)            # (F, 2n+3)
     n_f, n_out, n_in = sub.H.shape
     A = np.vstack([basis.real, basis.imag])
     scale = np.linalg.norm(A, axis=0)
@@ -194,15 +218,6 @@ def lsfd(frf: FRF, poles: np.ndarray, band_hz: tuple[float, float]) -> Residues:
     n = poles.size
     return Residues(np.asarray(poles), coef[:n] + 1j * coef[n:2 * n], coef[2 * n:2 * n + 2],
                     coef[2 * n + 2])
-
-
-def _basis(omega: np.ndarray, poles: np.ndarray) -> np.ndarray:
-    """Accelerance basis (F, 2n+3): Re-residue, Im-residue columns per mode, LR0, LR1, UR."""
-    jw = 1j * omega[:, None]
-    first, second = 1.0 / (jw - poles[None]), 1.0 / (jw - np.conj(poles)[None])
-    acc = -(omega[:, None] ** 2)
-    return np.hstack([acc * (first + second), acc * 1j * (first - second),
-                      np.ones((omega.size, 1)), -1.0 / acc, acc])
 
 
 def real_modes(res: Residues, shaker_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray,
@@ -249,80 +264,159 @@ def real_modes(res: Residues, shaker_sensor: np.ndarray) -> tuple[np.ndarray, np
     return np.array(shapes).T, np.array(masses), np.array(realness)
 
 
-def excited_band(frf: FRF, floor: float = 1e-3, margin: float = 0.05) -> tuple[float, float]:
-    """Band (Hz) where the force power exceeds ``floor`` x its peak, ``margin`` in at each end."""
-    excited = frf.freq_hz[frf.force_power > floor * frf.force_power.max()]
-    if excited.size < 2:
-        raise RecordError("the records' forces excite no band")
-    lo, hi = excited[0], excited[-1]
-    return (lo + margin * (hi - lo), hi - margin * (hi - lo))
+@dataclass(frozen=True)
+class ModalAnalysis:
+    """A modal model with what it was estimated from.
+
+    Attributes
+    ----------
+    model : ModalModel
+    estimate : FRFEstimate
+        The FRF and its estimator.
+    diagram : Diagram
+        Stabilization diagram; ``cluster`` is the 0-based reported mode of each pole, -1 none.
+    """
+
+    model: ModalModel
+    estimate: FRFEstimate
+    diagram: Diagram
 
 
-def estimate_modal_model(records: Sequence[TimeRecord], band_hz: tuple[float, float] | None = None,
-                         n_modes: int | None = None, max_order: int = 30, nfft: int | None = None,
-                         window: str = "boxcar") -> ModalModel:
-    """Linear modal model from burst-random records (the ``nlrdm modal`` command).
+def analyse_modal(records: Sequence[TimeRecord], band_hz: tuple[float, float] | None = None,
+                  n_modes: int | None = None, max_order: int = 30, nfft: int | None = None,
+                  window: str | None = None) -> ModalAnalysis:
+    """Linear modal model from records of one excitation (the ``nlrdm modal`` command).
 
     Parameters
     ----------
     records : sequence of records
-        ``t`` (N,), ``force`` (N, S), ``accel`` (N, n_sensors), ``shaker_sensor`` (S,); FRFs are
-        averaged across them.
+        ``t`` (N,), ``force`` (N, S), ``accel`` (N, n_sensors), ``shaker_sensor`` (S,),
+        optionally ``reference`` (N, n_ref); FRFs are averaged across them.
     band_hz : (float, float), optional
-        Analysis band (Hz). Default: the excited band (:func:`excited_band`).
+        Analysis band (Hz). Default: the whole excited band (:attr:`FRFEstimate.excited_hz`).
     n_modes : int, optional
         Keep the ``n_modes`` lowest modes of the band. Default: every physical mode found.
     max_order : int
-        Highest PolyMAX order of the stabilization diagram.
-    nfft, window
-        Passed to :func:`nlrdm.linear.frf.h1_frf`.
+        Highest PolyMAX order (two or more shakers).
+    nfft, window : optional
+        Force an H1 estimate with these segments (:func:`nlrdm.linear.excitation.estimate_frf`).
 
     Returns
     -------
-    ModalModel
-        Modes ascending in frequency; ``nonlinear`` all False (see ``nlrdm.homogeneity``).
+    ModalAnalysis
+        Modes ascending in frequency; ``nonlinear`` all False (see ``nlrdm.homogeneity``);
+        ``estimation`` says which estimator was used and what it checked.
     """
     shaker_sensor = _shaker_sensor(records)
-    frf = h1_frf(records, nfft=nfft, window=window)
-    return modal_model_from_frf(frf, shaker_sensor, band_hz, n_modes, max_order)
+    estimate = estimate_frf(records, nfft=nfft, window=window)
+    band = estimate.excited_hz if band_hz is None else band_hz
+    model, diagram = fit_modal_model(estimate.frf, shaker_sensor, band, n_modes, max_order,
+                                     excited_hz=estimate.excited_hz)
+    report = {**estimate.report(model.freq_hz, model.zeta), **model.estimation}
+    return ModalAnalysis(dataclasses.replace(model, estimation=report), estimate, diagram)
+
+
+def estimate_modal_model(records: Sequence[TimeRecord], band_hz: tuple[float, float] | None = None,
+                         n_modes: int | None = None, max_order: int = 30, nfft: int | None = None,
+                         window: str | None = None) -> ModalModel:
+    """The modal model of :func:`analyse_modal` (same parameters)."""
+    return analyse_modal(records, band_hz, n_modes, max_order, nfft, window).model
 
 
 def modal_model_from_frf(frf: FRF, shaker_sensor: np.ndarray,
                          band_hz: tuple[float, float] | None = None, n_modes: int | None = None,
                          max_order: int = 30, min_realness: float = 0.8) -> ModalModel:
-    """:func:`estimate_modal_model` from an FRF matrix already estimated.
+    """The modal model of an FRF matrix already estimated (:func:`fit_modal_model`); default
+    band: the whole excited band (:func:`excited_band`)."""
+    band = excited_band(frf) if band_hz is None else band_hz
+    return fit_modal_model(frf, shaker_sensor, band, n_modes, max_order, min_realness)[0]
 
-    Candidate poles whose LSFD shapes are not real normal modes (realness below
-    ``min_realness`` or a non-positive modal mass) are dropped as spurious, and so are heavily
-    damped poles shadowing a lightly damped one (:func:`_shadowed`); the rest are refitted. With
-    ``n_modes`` the lowest ``n_modes`` of the remaining modes are kept.
+
+def fit_modal_model(frf: FRF, shaker_sensor: np.ndarray, band_hz: tuple[float, float],
+                    n_modes: int | None = None, max_order: int = 30, min_realness: float = 0.8,
+                    excited_hz: tuple[float, float] | None = None) -> tuple[ModalModel, Diagram]:
+    """Modal model and stabilization diagram of an FRF matrix in a band.
+
+    One shaker: the single-reference estimator (:func:`nlrdm.linear.poles.estimate_poles`);
+    a pole whose driving-point residue gives a non-positive modal mass is rejected as
+    spurious. Two or more: PolyMAX picking; poles whose LSFD shapes are not real normal modes
+    (realness below ``min_realness`` or a non-positive modal mass) are dropped as spurious, and
+    so are heavily damped poles shadowing a lightly damped one (:func:`_shadowed`). Every mode
+    kept carries its flags (near band edge, intermittent, ...), judged against ``excited_hz``
+    (default: the FRF's :func:`excited_band`). With ``n_modes`` the lowest ``n_modes`` are kept.
     """
-    band = excited_band(frf) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
-    nyquist = frf.freq_hz[-1]
-    if not 0 < band[0] < band[1] <= nyquist:
+    band = (float(band_hz[0]), float(band_hz[1]))
+    top = frf.freq_hz[-1]
+    if not 0 < band[0] < band[1] <= top:
         raise OptionError(f"band {band[0]:.6g}-{band[1]:.6g} Hz must satisfy 0 < low < high <= "
-                          f"{nyquist:.6g} Hz (the highest line: Nyquist)")
+                          f"{top:.6g} Hz (the FRF's highest line)")
     if n_modes is not None and n_modes < 1:
         raise OptionError(f"n_modes {n_modes} must be at least 1")
-    picked = pick_poles(stabilization_diagram(frf, band, max_order))
+    excited = excited_band(frf) if excited_hz is None else excited_hz
+    if frf.H.shape[2] == 1:
+        pole, flags, info, diagram = _single_reference(frf, shaker_sensor, band, excited)
+    else:
+        pole, flags, info, diagram = _polyreference(frf, shaker_sensor, band, excited, max_order,
+                                                    min_realness)
+    if n_modes is not None:
+        if pole.size < n_modes:
+            raise IdentificationError(f"found {pole.size} modes in {band} Hz, asked for {n_modes}")
+        pole, flags = pole[:n_modes], flags[:n_modes]                  # ascending frequency
+    if pole.size == 0:
+        raise IdentificationError(f"no real normal mode found in {band} Hz")
+    res = lsfd(frf, pole, band)
+    shapes, mass, _ = real_modes(res, shaker_sensor)
+    freq = np.abs(pole) / (2 * np.pi)
+    if np.any(mass <= 0):
+        raise IdentificationError(f"modes at {freq[mass <= 0].round(3).tolist()} Hz "
+                                  f"have non-positive modal masses")
+    patterns = np.array([_appropriation(res, f) for f in freq]).T
+    model = ModalModel(freq, -pole.real / np.abs(pole), mass, shapes, shapes[shaker_sensor],
+                       patterns, flags=tuple(flags), estimation={"band_hz": list(band), **info})
+    return model, diagram
+
+
+def _single_reference(frf: FRF, shaker_sensor: np.ndarray, band: tuple[float, float],
+                      excited: tuple[float, float]) -> tuple[np.ndarray, list, dict, Diagram]:
+    """Poles (n,), flags, facts and diagram of a one-shaker FRF."""
+    found, diagram = estimate_poles(frf, band, excited_hz=excited)
+    _, mass, _ = real_modes(lsfd(frf, found.pole, band), shaker_sensor)
+    ok = mass > 0
+    relabel = np.where(ok, np.cumsum(ok) - 1, -1)
+    cluster = np.where(diagram.cluster >= 0, relabel[np.maximum(diagram.cluster, 0)], -1)
+    info = {"pole_estimator": "single-reference LSCF, LSFD shapes, clustered and refined",
+            "rejected_hz": [*found.rejected_hz, *found.freq_hz[~ok].tolist()],
+            "weak_hz": list(found.weak_hz)}
+    flags = [found.flags[i] for i in np.flatnonzero(ok)]
+    return (found.pole[ok], flags, info,
+            dataclasses.replace(diagram, cluster=cluster))
+
+
+def _polyreference(frf: FRF, shaker_sensor: np.ndarray, band: tuple[float, float],
+                   excited: tuple[float, float], max_order: int,
+                   min_realness: float) -> tuple[np.ndarray, list, dict, Diagram]:
+    """Poles (n,), flags, facts and diagram of a multi-shaker FRF (PolyMAX)."""
+    stab = stabilization_diagram(frf, band, max_order)
+    picked = pick_poles(stab)
     _, mass, realness = real_modes(lsfd(frf, picked.pole, band), shaker_sensor)
     picked = picked.keep((realness >= min_realness) & (mass > 0))
     picked = picked.keep(~_shadowed(picked.pole))
-    if n_modes is not None:
-        if picked.pole.size < n_modes:
-            raise IdentificationError(f"found {picked.pole.size} modes in {band} Hz, asked for "
-                                      f"{n_modes}")
-        picked = picked.keep(np.arange(picked.pole.size) < n_modes)   # ascending frequency
-    if picked.pole.size == 0:
-        raise IdentificationError(f"no real normal mode found in {band} Hz")
-    res = lsfd(frf, picked.pole, band)
-    shapes, mass, _ = real_modes(res, shaker_sensor)
-    if np.any(mass <= 0):
-        raise IdentificationError(f"modes at {picked.freq_hz[mass <= 0].round(3).tolist()} Hz "
-                                  f"have non-positive modal masses")
-    patterns = np.array([_appropriation(res, f) for f in picked.freq_hz]).T
-    return ModalModel(picked.freq_hz, -picked.pole.real / np.abs(picked.pole), mass, shapes,
-                      shapes[shaker_sensor], patterns)
+    share = picked.persistence / np.unique(stab.order).size
+    zeta = -picked.pole.real / np.abs(picked.pole)
+    flags = [mode_flags(f, z, band, excited, share=s)
+             for f, z, s in zip(picked.freq_hz, zeta, share, strict=True)]
+    info = {"pole_estimator": f"PolyMAX, orders 1-{max_order}"}
+    return picked.pole, flags, info, _as_diagram(stab, picked)
+
+
+def _as_diagram(stab: Stabilization, picked: PickedPoles) -> Diagram:
+    """The PolyMAX stabilization as a :class:`Diagram`: stable poles within 1 % of a picked
+    mode are that mode's cluster."""
+    cluster = np.full(stab.order.size, -1)
+    for r, f in enumerate(picked.freq_hz):
+        cluster[(np.abs(stab.freq_hz / f - 1) < 0.01) & (stab.stability >= 2)] = r
+    return Diagram(stab.order, stab.freq_hz, stab.zeta, np.zeros((stab.order.size, 0)), cluster,
+                   stab.band_hz)
 
 
 def _appropriation(res: Residues, freq_hz: float, n_lines: int = 401) -> np.ndarray:

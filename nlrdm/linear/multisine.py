@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nlrdm.errors import RecordError
-from nlrdm.linear.frf import FRF, TimeRecord
+from nlrdm.linear.frf import FRF, TimeRecord, reference_signal
 
 PERIOD_RTOL = 0.05
 """Largest RMS difference of two steady-state periods of the excitation, relative to its RMS."""
@@ -119,7 +119,7 @@ def multisine_frf(record: TimeRecord, period: int | None = None,
         raise RecordError(f"{_name(record)}: {u.shape[1]} shakers; the multisine estimator is "
                           "single-shaker")
     if period is None:
-        period = find_period(_reference(record), skip=n_transient)
+        period = find_period(reference_signal(record), skip=n_transient)
         if period is None:
             raise RecordError(f"{_name(record)}: no period dividing the {u.shape[0]} samples "
                               f"repeats within {PERIOD_RTOL:.0%}; not a periodic record")
@@ -156,12 +156,6 @@ def _period_spectra(x: np.ndarray, period: int, skip: int, total: int) -> np.nda
     """DFT of each steady period, (P, K[, channels]), scaled by 1/period."""
     block = x[skip * period:total * period].reshape(total - skip, period, *x.shape[1:])
     return np.fft.rfft(block, axis=1) / period
-
-
-def _reference(record: TimeRecord) -> np.ndarray:
-    """The generator signal (N,) when the record has one, else the force."""
-    ref = getattr(record, "reference", None)
-    return np.asarray(record.force)[:, 0] if ref is None else np.asarray(ref)[:, 0]
 
 
 def _name(record: TimeRecord) -> str:

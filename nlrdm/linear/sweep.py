@@ -32,7 +32,7 @@ import numpy as np
 from scipy.signal import hilbert
 
 from nlrdm.errors import RecordError
-from nlrdm.linear.frf import FRF, TimeRecord
+from nlrdm.linear.frf import FRF, TimeRecord, reference_signal
 
 QUASI_STATIONARY_N_TAU = 10.0
 """Time constants a sweep must spend in a half-power bandwidth to be quasi-stationary."""
@@ -152,8 +152,7 @@ def sweep_frf(record: TimeRecord, n_group: int = 2, tail_hz: float = 0.3) -> Swe
     fs = 1.0 / float(record.t[1] - record.t[0])
     last = np.flatnonzero((u[:, 0] != 0) | np.any(y != 0, axis=1))[-1] + 1   # zero padding
     u, y = u[:last, 0], y[:last]
-    ref = getattr(record, "reference", None)
-    profile = sweep_profile(u if ref is None else np.asarray(ref)[:last, 0], fs)
+    profile = sweep_profile(reference_signal(record)[:last], fs)
     U, Y = np.fft.rfft(u), np.fft.rfft(y, axis=0)
     freq = np.fft.rfftfreq(u.size, 1.0 / fs)
     n_lines = (freq.size - 1) // n_group
