@@ -30,7 +30,7 @@ from nlrdm.records import ModalRecord, check_band, check_decayed, check_modes
 
 if TYPE_CHECKING:  # the command line imports the heavy modules only when a command needs them
     from nlrdm.diagnosis.suspects import DiagnosisReport
-    from nlrdm.linear.modal import ModalModel
+    from nlrdm.linear.modal import ModalAnalysis, ModalModel
     from nlrdm.model.equation import ModalEquation
     from nlrdm.nonlinear.identify import Identification
 
@@ -50,12 +50,16 @@ def _parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="nlrdm", description="Nonlinear Resonant Decay Method")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
-    modal = commands.add_parser("modal", help="linear modal model from burst-random records")
-    modal.add_argument("records", nargs="+", help="physical burst-random records (.npz)")
-    modal.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band (Hz)")
+    modal = commands.add_parser("modal", help="linear modal model from burst-random, random, "
+                                "multisine or sweep records (the estimator is picked from them)")
+    modal.add_argument("records", nargs="+", help="physical records (.npz, .csv, .uff, .mat)")
+    modal.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
+                       help="band (Hz); default: the whole excited band")
     modal.add_argument("--modes", type=int, help="number of modes to keep")
     modal.add_argument("--out", help="save the modal model (JSON) here")
+    modal.add_argument("--plots", help="write the stabilization diagram into this folder")
     modal.add_argument("--json", action="store_true", help="print the model as JSON")
+    _add_record_options(modal)
 
     identify = commands.add_parser("identify", help="nonlinear modal equation of one mode")
     identify.add_argument("records", nargs="+", metavar="RECORD",
@@ -75,6 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     identify.add_argument("--select", default=DEFAULT_SELECT, choices=SELECTS,
                           help="score the model size is chosen by: equation error or windowed "
                                "simulation error (default: %(default)s)")
+    _add_record_options(identify)
     identify.add_argument("--out", help="save the identified equation (JSON) here")
     identify.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -86,6 +91,39 @@ def _parser() -> argparse.ArgumentParser:
     diagnose.add_argument("--plots", help="write diagnostic figures into this folder")
     diagnose.add_argument("--json", action="store_true", help="print the diagnosis as JSON")
     return parser
+
+
+def _add_record_options(parser: argparse.ArgumentParser) -> None:
+    """How to read a physical record: the driving points, and a .mat file's variables."""
+    group = parser.add_argument_group("physical records (.mat variables default to the F-16 "
+                                      "benchmark's Force, Acceleration, Fs, Voltage)")
+    group.add_argument("--shaker-sensor", type=_index_list, metavar="I,J",
+                       help="0-based sensor collocated with each shaker")
+    group.add_argument("--force-var", default="Force", help=".mat variable of the shaker forces")
+    group.add_argument("--accel-var", default="Acceleration",
+                       help=".mat variable of the accelerations")
+    group.add_argument("--fs-var", default="Fs", help=".mat variable of the sampling rate")
+    group.add_argument("--fs", type=float, help="sampling rate (Hz), overriding the file's")
+    group.add_argument("--reference-var", default="Voltage",
+                       help=".mat variable of the signal generator's output (optional)")
+
+
+def _read_options(args: argparse.Namespace) -> dict:
+    """Keyword options of ``read_record`` from the command line."""
+    from nlrdm.io.mat import MatVariables
+
+    shaker = args.shaker_sensor
+    mat = MatVariables(force=args.force_var, accel=args.accel_var, fs_var=args.fs_var, fs=args.fs,
+                       reference=args.reference_var,
+                       **({"shaker_sensor": shaker} if shaker is not None else {}))
+    return {"shaker_sensor": shaker, "mat": mat}
+
+
+def _index_list(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a list of sensor indices: {text!r}") from None
 
 
 def _mode_list(text: str) -> tuple[int, ...]:
@@ -173,18 +211,33 @@ def _output(args: argparse.Namespace, payload: dict, text: str) -> str:
 
 
 def _modal(args: argparse.Namespace) -> str:
-    from nlrdm.linear.modal import estimate_modal_model
+    from nlrdm.linear.modal import analyse_modal
 
-    if args.out:
-        guard_output(args.out, args.records)
-    records = [read_record(path, kind="physical") for path in args.records]
+    for output in (args.out, args.plots):
+        if output:
+            guard_output(output, args.records)
+    options = _read_options(args)
+    records = [read_record(path, kind="physical", **options) for path in args.records]
     for record in records if args.band else ():
         check_band(record, tuple(args.band))
-    model = estimate_modal_model(records, band_hz=tuple(args.band) if args.band else None,
-                                 n_modes=args.modes)
+    analysis = analyse_modal(records, band_hz=tuple(args.band) if args.band else None,
+                             n_modes=args.modes)
+    model = analysis.model
+    if args.plots:
+        model = dataclasses.replace(model, estimation={
+            **model.estimation, "figures": [_stabilization_figure(analysis, args.plots)]})
     if args.out:
         model.save(args.out)
     return _output(args, model.to_dict(), model.summary())
+
+
+def _stabilization_figure(analysis: ModalAnalysis, folder: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only
+    from nlrdm.plotting.linear import stabilization_figure
+
+    return str(stabilization_figure(analysis, Path(folder)))
 
 
 def _warn_if_ringing(path: str, record: ModalRecord) -> None:
@@ -194,14 +247,16 @@ def _warn_if_ringing(path: str, record: ModalRecord) -> None:
         print(f"nlrdm: warning: {path}: {warning}", file=sys.stderr)
 
 
-def _modal_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
+def _modal_record(path: str, modal_path: str | None, mode: int | None,
+                  read_options: dict | None = None) -> ModalRecord:
     """A modal record from the file, transforming a physical one with the modal model.
 
     `mode` is the appropriated mode of a physical record; a modal record says its own.
+    `read_options` are :func:`read_record`'s keyword options (driving points, .mat variables).
     """
     from nlrdm.nonlinear.transform import to_modal
 
-    record = read_record(path)
+    record = read_record(path, **(read_options or {}))
     if isinstance(record, ModalRecord):
         return record
     if modal_path is None:
@@ -230,7 +285,8 @@ def _identify(args: argparse.Namespace) -> str:
     inputs = [*args.records] + ([args.modal] if args.modal else [])
     if args.out:
         guard_output(args.out, inputs)
-    records = [_identified_record(path, args.modal, args.mode) for path in args.records]
+    records = [_identified_record(path, args.modal, args.mode, _read_options(args))
+               for path in args.records]
     result = identify(records, library=args.library, add=args.add, modes=args.modes,
                       seed=args.seed, band_hz=tuple(args.band) if args.band else None,
                       split=args.split, select=args.select)
@@ -242,9 +298,10 @@ def _identify(args: argparse.Namespace) -> str:
     return _output(args, payload, result.equation.text() + "\n" + _scores(result.equation.validation))
 
 
-def _identified_record(path: str, modal_path: str | None, mode: int | None) -> ModalRecord:
+def _identified_record(path: str, modal_path: str | None, mode: int | None,
+                       read_options: dict) -> ModalRecord:
     """The modal record of one input; ``--mode`` overrides a modal file's own mode."""
-    record = _modal_record(path, modal_path, mode)
+    record = _modal_record(path, modal_path, mode, read_options)
     if mode is not None and mode != record.mode:
         check_modes(record, [mode])
         record = dataclasses.replace(record, mode=mode)
