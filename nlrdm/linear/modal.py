@@ -337,11 +337,12 @@ def fit_modal_model(frf: FRF, shaker_sensor: np.ndarray, band_hz: tuple[float, f
                     excited_hz: tuple[float, float] | None = None) -> tuple[ModalModel, Diagram]:
     """Modal model and stabilization diagram of an FRF matrix in a band.
 
-    One shaker: the single-reference estimator (:func:`nlrdm.linear.poles.estimate_poles`);
-    a pole whose driving-point residue gives a non-positive modal mass is rejected as
-    spurious. Two or more: PolyMAX picking; poles whose LSFD shapes are not real normal modes
-    (realness below ``min_realness`` or a non-positive modal mass) are dropped as spurious, and
-    so are heavily damped poles shadowing a lightly damped one (:func:`_shadowed`). Every mode
+    One shaker: the single-reference estimator (:func:`nlrdm.linear.poles.estimate_poles`).
+    Two or more: PolyMAX picking, and heavily damped poles shadowing a lightly damped one are
+    dropped (:func:`_shadowed`). Either way poles whose LSFD shapes are not real normal modes
+    (realness below ``min_realness`` or a non-positive modal mass) are rejected as spurious;
+    with one shaker also a pole both intermittent and complex in shape (the rejected are
+    listed in ``estimation["rejected_hz"]``). Every mode
     kept carries its flags (near band edge, intermittent, ...), judged against ``excited_hz``
     (default: the FRF's :func:`excited_band`). With ``n_modes`` the lowest ``n_modes`` are kept.
     """
@@ -354,7 +355,8 @@ def fit_modal_model(frf: FRF, shaker_sensor: np.ndarray, band_hz: tuple[float, f
         raise OptionError(f"n_modes {n_modes} must be at least 1")
     excited = excited_band(frf) if excited_hz is None else excited_hz
     if frf.H.shape[2] == 1:
-        pole, flags, info, diagram = _single_reference(frf, shaker_sensor, band, excited)
+        pole, flags, info, diagram = _single_reference(frf, shaker_sensor, band, excited,
+                                                       min_realness)
     else:
         pole, flags, info, diagram = _polyreference(frf, shaker_sensor, band, excited, max_order,
                                                     min_realness)
@@ -377,11 +379,16 @@ def fit_modal_model(frf: FRF, shaker_sensor: np.ndarray, band_hz: tuple[float, f
 
 
 def _single_reference(frf: FRF, shaker_sensor: np.ndarray, band: tuple[float, float],
-                      excited: tuple[float, float]) -> tuple[np.ndarray, list, dict, Diagram]:
-    """Poles (n,), flags, facts and diagram of a one-shaker FRF."""
+                      excited: tuple[float, float],
+                      min_realness: float) -> tuple[np.ndarray, list, dict, Diagram]:
+    """Poles (n,), flags, facts and diagram of a one-shaker FRF; poles whose shapes are not
+    real normal modes (realness, modal mass) rejected as spurious."""
     found, diagram = estimate_poles(frf, band, excited_hz=excited)
-    _, mass, _ = real_modes(lsfd(frf, found.pole, band), shaker_sensor)
-    ok = mass > 0
+    _, mass, realness = real_modes(lsfd(frf, found.pole, band), shaker_sensor)
+    # two independent signs of a spurious pole: neither persistent nor a normal mode's shape
+    doubtful = np.array([{"complex shape", "intermittent"} <= set(f) for f in found.flags],
+                        dtype=bool)
+    ok = (mass > 0) & (realness >= min_realness) & ~doubtful
     relabel = np.where(ok, np.cumsum(ok) - 1, -1)
     cluster = np.where(diagram.cluster >= 0, relabel[np.maximum(diagram.cluster, 0)], -1)
     info = {"pole_estimator": "single-reference LSCF, LSFD shapes, clustered and refined",
