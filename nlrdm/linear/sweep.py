@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import binary_erosion
 from scipy.signal import hilbert
 
 from nlrdm.errors import RecordError
@@ -85,16 +86,16 @@ def sweep_profile(signal: np.ndarray, fs: float) -> SweepProfile:
     """
     analytic = hilbert(np.asarray(signal, dtype=float).ravel())
     env = np.abs(analytic)
-    on = np.flatnonzero(env > 0.3 * np.percentile(env, 99))
-    i0, i1 = on[0] + int(fs), on[-1] - int(fs)             # clear of the Hilbert edge effects
-    if i1 - i0 < fs:
+    on = env > 0.3 * np.percentile(env, 99)
+    # a second clear of every switch on or off (Hilbert edge effects, also the circular wrap)
+    inner = np.flatnonzero(binary_erosion(on, np.ones(2 * int(fs) + 1, dtype=bool)))
+    if inner.size < fs:
         raise RecordError("the excitation is on for less than three seconds: not a sweep")
-    phase = np.unwrap(np.angle(analytic[i0:i1]))
-    t = np.arange(i0, i1) / fs
-    f_inst = np.gradient(phase, t) / (2 * np.pi)
+    t = inner / fs
+    f_inst = np.gradient(np.unwrap(np.angle(analytic)), 1 / fs)[inner] / (2 * np.pi)
     coef = np.polyfit(t, f_inst, 1)
     dev = float(np.sqrt(np.mean((np.polyval(coef, t) - f_inst) ** 2)))
-    t0, t1 = on[0] / fs, on[-1] / fs
+    t0, t1 = t[0] - 1.0, t[-1] + 1.0
     return SweepProfile(float(t0), float(t1), float(np.polyval(coef, t0)),
                         float(np.polyval(coef, t1)), float(coef[0]), dev)
 
