@@ -2,9 +2,10 @@
 
 Formats, chosen by the file suffix: ``.npz`` with exactly the keys of DESIGN.md; ``.csv`` /
 ``.txt`` with a header (convention in :mod:`nlrdm.io.formats`); ``.uff`` / ``.unv`` UFF 58 time
-series and ``.mat`` MATLAB files (:mod:`nlrdm.io.mat`; physical records only). What makes a record valid is :mod:`nlrdm.records`'; its
-:class:`PhysicalRecord` and :class:`ModalRecord` are re-exported here. Every problem with a file
-is a :class:`~nlrdm.errors.RecordError` naming the file. Every writer is atomic: a temporary
+series and ``.mat`` MATLAB files (:mod:`nlrdm.io.mat`; physical records only). What makes a
+record valid is :mod:`nlrdm.records`'; its :class:`PhysicalRecord` and :class:`ModalRecord` are
+re-exported here. Every problem with a file is a :class:`~nlrdm.errors.RecordError` naming the
+file. Every writer is atomic: a temporary
 file in the same folder, fsync, then ``os.replace``; a reader never sees half a file.
 """
 

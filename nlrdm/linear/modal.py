@@ -29,8 +29,8 @@ from nlrdm.io.write import write_json
 from nlrdm.linear.appropriation import force_pattern
 from nlrdm.linear.excitation import FRFEstimate, estimate_frf, excited_band
 from nlrdm.linear.frf import FRF, TimeRecord
-from nlrdm.linear.polymax import PickedPoles, Stabilization, pick_poles, stabilization_diagram
 from nlrdm.linear.poles import Diagram, accelerance_basis, estimate_poles, mode_flags
+from nlrdm.linear.polymax import PickedPoles, Stabilization, pick_poles, stabilization_diagram
 from nlrdm.scale import check_scale
 
 _JSON_KEYS = {"freq_hz": "frequency_hz", "zeta": "damping_ratio", "modal_mass": "modal_mass",
