@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-from nlrdm.errors import OptionError, RecordError
+from nlrdm.errors import MissingDependencyError, OptionError, RecordError
 from nlrdm.io.mat import MatVariables
 from nlrdm.io.read import read_record
 
@@ -62,7 +62,7 @@ def test_v73_without_h5py_names_the_extra(tmp_path, monkeypatch):
     path = tmp_path / "v73.mat"
     path.write_bytes(b"MATLAB 7.3 MAT-file" + bytes(200))
     monkeypatch.setitem(sys.modules, "h5py", None)                     # import h5py fails
-    with pytest.raises(RecordError, match=r"needs h5py: pip install 'nlrdm\[mat73\]'"):
+    with pytest.raises(MissingDependencyError, match=r"needs h5py: pip install 'nlrdm\[mat73\]'"):
         read_record(path)
 
 
