@@ -294,6 +294,7 @@ def analyse_modal(records: Sequence[TimeRecord], band_hz: tuple[float, float] | 
         optionally ``reference`` (N, n_ref); FRFs are averaged across them.
     band_hz : (float, float), optional
         Analysis band (Hz). Default: the whole excited band (:attr:`FRFEstimate.excited_hz`).
+        A multisine or sweep FRF has lines only where excited: the band is clipped to them.
     n_modes : int, optional
         Keep the ``n_modes`` lowest modes of the band. Default: every physical mode found.
     max_order : int
@@ -310,6 +311,8 @@ def analyse_modal(records: Sequence[TimeRecord], band_hz: tuple[float, float] | 
     shaker_sensor = _shaker_sensor(records)
     estimate = estimate_frf(records, nfft=nfft, window=window)
     band = estimate.excited_hz if band_hz is None else band_hz
+    if estimate.excitation in ("periodic", "sweep"):   # lines only where excited: clip to them
+        band = (max(band[0], estimate.frf.freq_hz[0]), min(band[1], estimate.frf.freq_hz[-1]))
     model, diagram = fit_modal_model(estimate.frf, shaker_sensor, band, n_modes, max_order,
                                      excited_hz=estimate.excited_hz)
     report = {**estimate.report(model.freq_hz, model.zeta), **model.estimation}
