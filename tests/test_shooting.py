@@ -75,7 +75,8 @@ def test_windowed_error_matches_solve_ivp_started_from_each_measured_state():
     valid = rows[1::2]
     windows = shooting_windows(p.shape[0], rows, valid, 120)
     wrong = truth * np.array([1.3, 0.0])
-    error = windowed_errors(M, 1.1 * C, K, code, wrong, 1, force, p, v, p[:, 0], windows, DT)
+    error = windowed_errors(M, 1.1 * C, K, code, wrong, 1, force, p, v, p[:, 0], windows, DT,
+                            offset=False)
     t = np.arange(p.shape[0]) * DT
 
     def rhs(time, y):
@@ -122,3 +123,34 @@ def test_noise_free_jenkins_truth_scores_zero_from_the_measured_slider_positions
     error = windowed_errors(M, C, K, code, truth, 1, force, p, v, p[:, 0], windows, DT)
     # every slider at rest at each window's start instead scores 0.22 %
     assert error.nmse[0] < 1e-4
+
+
+def test_offset_estimate_recovers_a_static_offset_removed_from_the_measurement_solve_ivp():
+    """A linear mode under a force with a mean: its static offset F0 / k is removed from the
+    "measurement" (as the integration band removes it); the reference response is scipy's
+    solve_ivp. Started from the measured state, the windows score badly; with the per-window
+    offset they score at the integrators' difference and find F0 / k."""
+    n = 2048
+    t = np.arange(n) * DT
+    force = 5.0 * np.sin(2 * np.pi * 14.0 * t) + 40.0
+    sol = solve_ivp(lambda time, y: [y[1], (np.interp(time, t, force) - C * y[1] - K * y[0]) / M],
+                    (t[0], t[-1]), [40.0 / K, 0.0], t_eval=t, rtol=1e-11, atol=1e-15, max_step=DT)
+    offset = 40.0 / K
+    p = np.column_stack([sol.y[0] - offset, np.zeros(n)])
+    v = np.column_stack([sol.y[1], np.zeros(n)])
+    code = encode([parse_term("p1^3")])
+    windows = shooting_windows(n, np.arange(100, 2000), np.arange(100, 2000, 2), 110)
+    args = (M, C, K, code, [0.0], 1, force, p, v, p[:, 0], windows, DT)
+    plain, fitted = windowed_errors(*args, offset=False), windowed_errors(*args)
+    assert plain.nmse[0] > 1.0
+    assert fitted.nmse[0] < 1e-6
+    assert np.allclose(fitted.offsets[0, :, 0], offset, rtol=1e-4)
+
+
+def test_offsets_are_zero_and_scores_unchanged_on_noise_free_data_without_offset():
+    force, p, v, code, truth = duffing_case(n=2048)
+    windows = shooting_windows(p.shape[0], np.arange(100, 2000), np.arange(100, 2000, 2), 120)
+    args = (M, C, K, code, truth, 1, force, p, v, p[:, 0], windows, DT)
+    fitted, plain = windowed_errors(*args), windowed_errors(*args, offset=False)
+    assert fitted.nmse[0] <= plain.nmse[0] < 1e-8
+    assert np.all(np.abs(fitted.offsets) < 1e-4 * np.abs(p[:, 0]).max())

@@ -26,12 +26,15 @@ from numpy.typing import ArrayLike
 
 from nlrdm.errors import OptionError
 from nlrdm.metrics import nmse_from_sse
-from nlrdm.model.terms import TermCode, slider_positions
+from nlrdm.model.terms import KINDS, TermCode, slider_positions
 from nlrdm.simulation.rk4 import _equation_inputs, _equation_rk4, _positive, flat_codes
 from nlrdm.simulation.stepping import OK
 
 DEFAULT_CYCLES = 3.0
 """Window length in cycles of the mode's frequency (``--select simulation`` and the reports)."""
+
+INPUT_PRIOR = 1e-2
+"""Prior weight on the other modes' offsets (see ``_gauss_newton``)."""
 
 
 @dataclass(frozen=True)
@@ -84,11 +87,14 @@ class WindowedError:
     diverged : ndarray of bool, shape (n_models,)
     n_windows : int
         Number of windows integrated per model.
+    offsets : ndarray, shape (n_models, n_windows, R)
+        Static offset (m) of each mode estimated in each window (zeros where none is).
     """
 
     nmse: np.ndarray
     diverged: np.ndarray
     n_windows: int
+    offsets: np.ndarray
 
 
 def shooting_windows(n_samples: int, rows: np.ndarray, scored_rows: np.ndarray,
@@ -127,42 +133,140 @@ def window_length(freq_hz: float, dt: float, cycles: float = DEFAULT_CYCLES) -> 
     return max(2, int(round(cycles / (freq_hz * dt))))
 
 
+@njit(cache=True)
+def _window_run(mass, c, k, kind, state, power, param, start, coeffs, r, force, p_win, v_win, dt,
+                substeps, bound, shift, p_out, anchor):  # pragma: no cover - compiled
+    """One window's run, the offsets ``shift`` (R,) added to the measured displacements; status.
+
+    ``shift[r]`` moves the initial state of the simulated mode, ``shift[j]`` the input ``p_j``.
+    """
+    n, n_modes = p_win.shape
+    shifted = p_win.copy()
+    for j in range(n_modes):
+        if j == r:
+            shifted[0, j] += shift[j]
+        elif shift[j] != 0.0:
+            for i in range(n):
+                shifted[i, j] += shift[j]
+    v_out, a_out = np.empty(n), np.empty(n)
+    status, _, _, _ = _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r,
+                                    force, shifted, v_win, dt, substeps, bound, p_out, v_out, a_out,
+                                    anchor)
+    return status
+
+
 @njit(cache=True, parallel=True)
 def _windows_sse(mass, c, k, kind, state, power, param, start, factor_offset, term_offset,
                  coeffs, r, force, p_in, v_in, measured, weight, dt, substeps, bound, w_start,
-                 w_end, anchors, sse):  # pragma: no cover - compiled
+                 w_end, anchors, free, prior, sse, offsets):  # pragma: no cover - compiled
     """Squared error of model m in window w into ``sse[m, w]`` (``inf`` if it diverged).
 
-    ``anchors[w]`` holds every factor's slider position at window w's first sample.
+    ``anchors[w]`` holds every factor's slider position at window w's first sample. ``free``
+    (q,) lists the modes whose static offset is estimated in each window (see
+    :func:`windowed_errors`, ``free[0]`` is ``r``): Gauss-Newton steps from zero, the
+    sensitivities by one run per offset; the error is the smallest of the runs at zero, at the
+    own offset's step and at the joint step (each compared less its own mode's offset).
     """
-    n_windows = w_start.size
+    n_windows, n_modes, q = w_start.size, p_in.shape[1], free.size
     for job in prange(c.size * n_windows):
         m, w = job // n_windows, job % n_windows
         s0 = w_start[w]
         s1 = w_end[w]
         f0, f1 = factor_offset[m], factor_offset[m + 1]
         t0, t1 = term_offset[m], term_offset[m + 1]
+        kd, st, pw, pa = kind[f0:f1], state[f0:f1], power[f0:f1], param[f0:f1]
+        sm, cm, fw = start[t0 + m:t1 + m + 1], coeffs[t0:t1], force[s0:s1]
+        pwin, vwin, y, wt = p_in[s0:s1], v_in[s0:s1], measured[s0:s1], weight[s0:s1]
+        anchor = anchors[w, f0:f1]
         n = s1 - s0
-        p_out, v_out, a_out = np.empty(n), np.empty(n), np.empty(n)
-        status, _, _, _ = _equation_rk4(
-            mass, c[m], k[m], kind[f0:f1], state[f0:f1], power[f0:f1], param[f0:f1],
-            start[t0 + m:t1 + m + 1], coeffs[t0:t1], r, force[s0:s1], p_in[s0:s1], v_in[s0:s1],
-            dt, substeps, bound, p_out, v_out, a_out, anchors[w, f0:f1])
-        if status != OK:
-            sse[m, w] = np.inf
-            continue
-        total = 0.0
-        for i in range(n):
-            if weight[s0 + i]:
-                total += (measured[s0 + i] - p_out[i]) ** 2
-        sse[m, w] = total
+        shift = np.zeros(n_modes)
+        p_out = np.empty(n)
+        ok = _window_run(mass, c[m], k[m], kd, st, pw, pa, sm, cm, r, fw, pwin, vwin, dt,
+                         substeps, bound, shift, p_out, anchor) == OK
+        base = _weighted_sse(y, p_out, 0.0, wt) if ok else np.inf
+        if ok and q > 0:
+            sens = np.empty((n, q))
+            p_step = np.empty(n)
+            for a in range(q):
+                j = free[a]
+                delta = 1e-3 * max(np.max(np.abs(pwin[:, j])), 1e-12)
+                shift[j] = delta
+                ok = ok and _window_run(mass, c[m], k[m], kd, st, pw, pa, sm, cm, r, fw, pwin,
+                                        vwin, dt, substeps, bound, shift, p_step, anchor) == OK
+                shift[j] = 0.0
+                for i in range(n):
+                    sens[i, a] = (p_step[i] - p_out[i]) / delta - (1.0 if j == r else 0.0)
+            # two candidate steps, the own offset alone and all offsets jointly: the joint
+            # linearisation can be poor where an input mode barely moves; the best run is kept
+            for joint in (False, True):
+                if not ok or (joint and q == 1):
+                    break
+                step = _gauss_newton(y - p_out, sens[:, :q if joint else 1], wt, free, r, prior)
+                trial = np.zeros(n_modes)
+                for a in range(step.size):
+                    trial[free[a]] = step[a]
+                p_try = np.empty(n)
+                if _window_run(mass, c[m], k[m], kd, st, pw, pa, sm, cm, r, fw, pwin, vwin, dt,
+                               substeps, bound, trial, p_try, anchor) == OK:
+                    shifted = _weighted_sse(y, p_try, trial[r], wt)
+                    if shifted < base:
+                        base = shifted
+                        for j in range(n_modes):
+                            offsets[m, w, j] = trial[j]
+        sse[m, w] = base
+
+
+@njit(cache=True)
+def _weighted_sse(y, p_out, own_offset, weight):  # pragma: no cover - compiled
+    total = 0.0
+    for i in range(y.size):
+        if weight[i]:
+            total += (y[i] - p_out[i] + own_offset) ** 2
+    return total
+
+
+@njit(cache=True)
+def _gauss_newton(residual, sens, weight, free, r, prior):  # pragma: no cover - compiled
+    """Least-squares step ``o`` of ``residual ~ sens @ o`` on the weighted rows (q,).
+
+    An input offset ``o_j`` is damped as if it cost a residual of ``prior * o_j`` at every
+    row: an offset that changes the simulation by less than that is not worth estimating (it
+    would fit unmodelled dynamics, not a static offset). A tiny ridge keeps ``o_r`` defined.
+    """
+    q = sens.shape[1]
+    normal, rhs = np.zeros((q, q)), np.zeros(q)
+    for i in range(residual.size):
+        if weight[i]:
+            for a in range(q):
+                rhs[a] += sens[i, a] * residual[i]
+                for b in range(q):
+                    normal[a, b] += sens[i, a] * sens[i, b]
+    rows = 0.0
+    for i in range(residual.size):
+        rows += 1.0 if weight[i] else 0.0
+    ridge = 1e-10 * max(np.trace(normal), 1e-300)
+    for a in range(q):
+        normal[a, a] += ridge if free[a] == r else rows * prior**2
+    return np.linalg.solve(normal, rhs)
 
 
 def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coeffs: ArrayLike,
                     mode: int, force: ArrayLike, p_inputs: ArrayLike, v_inputs: ArrayLike,
                     measured: ArrayLike, windows: ShootingWindows, dt: float,
-                    substeps: int = 4, bound: float = 1e6) -> WindowedError:
+                    substeps: int = 4, bound: float = 1e6, offset: bool = True,
+                    prior: float = INPUT_PRIOR) -> WindowedError:
     """Windowed simulation NMSE (%) of many candidate models of one modal equation.
+
+    With ``offset`` (the default) each window carries nuisance parameters: the static offsets
+    ``o_j`` that the band-limited measurement lacks. A quadratic stiffness holds the mean of each
+    ``p_j`` off zero (by ``-A <p^2> / k`` for one mode); accelerometers do not see it and the
+    integration band removes it from ``measured``, from the initial state and from the other
+    modes' inputs. The window is integrated from ``p_r + o_r`` with inputs ``p_j + o_j`` (a
+    state consistent with the offsets) and its simulation less ``o_r`` is compared with
+    ``measured``: like with like. The offsets are those of the simulated mode and of every mode a
+    term takes a displacement of (:func:`offset_modes`), found by one Gauss-Newton step from zero
+    (exact for a linear equation); the error is that of a last run at the estimate. Noise-free
+    data that hold no offset give ``o = 0`` and the same error as without the estimate.
 
     Parameters
     ----------
@@ -191,6 +295,8 @@ def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coe
         RK4 steps per sample.
     bound : float
         Largest admissible ``|p|`` or ``|v|``.
+    offset : bool
+        Estimate each window's static offset (above); False: start from the measured state.
 
     Returns
     -------
@@ -207,12 +313,26 @@ def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coe
     n_models = coeffs.shape[0]
     c, k = (np.broadcast_to(np.asarray(x, dtype=float), (n_models,)).copy() for x in (c, k))
     flat, factor_offset, term_offset = flat_codes(code, coeffs)
+    free = offset_modes(code, r, p_in.shape[1]) if offset else np.zeros(0, dtype=np.int64)
     sse = np.zeros((n_models, windows.n_windows))
+    offsets = np.zeros((n_models, windows.n_windows, p_in.shape[1]))
     _windows_sse(mass, c, k, *flat, factor_offset, term_offset, coeffs[coeffs != 0.0], r, force,
                  p_in, v_in, measured, windows.scored, dt, substeps, bound, windows.start,
-                 windows.end, slider_positions(flat[0], flat[1], flat[3], p_in, windows.start), sse)
+                 windows.end, slider_positions(flat[0], flat[1], flat[3], p_in, windows.start),
+                 free, prior, sse, offsets)
     return WindowedError(nmse=nmse_from_sse(sse.sum(axis=1), _scored_measurement(measured, windows)),
-                         diverged=~np.isfinite(sse).all(axis=1), n_windows=windows.n_windows)
+                         diverged=~np.isfinite(sse).all(axis=1), n_windows=windows.n_windows,
+                         offsets=offsets)
+
+
+def offset_modes(code: TermCode, r: int, n_modes: int) -> np.ndarray:
+    """0-based modes whose offset a window estimates: ``r``, and each mode a term takes ``p`` of.
+
+    A velocity factor does not see a static offset; a displacement factor (``p``, ``|p|``, a
+    gap) of another mode does, through the input the simulation is driven with.
+    """
+    seen = {int(s) for kind, s in zip(code.kind, code.state) if KINDS[kind] in ("p", "absp", "gap")}
+    return np.array([r] + sorted(seen - {r}), dtype=np.int64)
 
 
 def _scored_measurement(measured: np.ndarray, windows: ShootingWindows) -> np.ndarray:
