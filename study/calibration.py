@@ -1,11 +1,15 @@
 """Calibration of the simulation errors: the TRUE equation against what the noise alone gives.
 
-For each record of the study (both rigs, modes 1-3 with their default bursts: Eq. 13's chirp for
-modes 1-2, Eq. 8's sine for mode 3, at the level sweep's levels) three numbers on the record's
-validation samples:
+For each record of the study (both rigs, modes 1-3, both burst kinds: Eq. 13's chirp and Eq. 8's
+sine, at the level sweep's levels) these numbers on the record's validation samples:
 
 * ``truth_windows``: windowed simulation NMSE (%) of the exact modal equation (the rig's truth,
-  every term, whether or not the library holds it), :mod:`nlrdm.simulation.shooting`;
+  every term, whether or not the library holds it), :mod:`nlrdm.simulation.shooting`, with its
+  per-window static offsets (the default);
+* ``truth_windows_no_offset``: the same, each window started from the band-limited measured state
+  (what the band-limited record shows of a quadratic stiffness' static offset: nothing);
+* ``truth5_windows`` (wing only): the rig's modal truth over modes 1-5 rather than the retained
+  1-3, with the measured responses of modes 4-5 as inputs: what the unmodelled modes cost;
 * ``noise_windows``: the NMSE (%) between the noisy and the noise-free band-limited displacement on
   the same samples, what the measurement noise alone gives;
 * ``truth_whole``: the exact equation integrated from rest over the whole record (the paper's
@@ -30,32 +34,84 @@ from nlrdm.nonlinear.selection.by_simulation import ShootingData, models_errors
 from nlrdm.nonlinear.states import modal_states
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.simulation.models import simulate_mode
-from study.harness import NONLINEAR_MODES, RIGS, DatasetSpec, Prepared, make_dataset, prepare
+from nlrdm.nonlinear.transform import to_modal
+from study.harness import (
+    NONLINEAR_MODES,
+    RIGS,
+    Dataset,
+    DatasetSpec,
+    Prepared,
+    _rig,
+    make_dataset,
+    prepare,
+)
+from study.rigs.burst import DEFAULT_LEVELS, KINDS, appropriated_burst, default_kind, true_pattern
+from study.rigs.wing import noisy_record
 
 LEVELS = (0.2, 1.0, 3.0, 10.0)
 """Burst levels (x rig default) of the level sweep."""
 
 
-def calibration_row(spec: DatasetSpec) -> dict:
+def calibration_row(spec: DatasetSpec, kind: str | None = None) -> dict:
     """Truth's windowed and whole-record simulation NMSE beside the noise-only NMSE of ``spec``.
 
+    ``kind`` is the burst (``"chirp"`` or ``"sine"``; the study's default for the mode if None).
     A record the rig cannot produce (the coupled replica diverges at the top level) gives a row
     with its reason in ``error`` and no scores.
     """
+    kind = kind or default_kind(spec.mode)
+    label = {"dataset": spec.name, "rig": spec.rig, "mode": spec.mode, "kind": kind,
+             "level": spec.level}
     try:
-        prepared = prepare(make_dataset(spec))
+        prepared = prepare(burst_dataset(spec, kind))
     except NlrdmError as error:
-        return {"dataset": spec.name, "level": spec.level, "windows": 0, "truth_windows": None,
-                "noise_windows": None, "truth_whole": None, "error": str(error)}
+        return {**label, "windows": 0, "error": str(error)}
     dataset, states = prepared.dataset, prepared.states
     data = shooting_data(dataset.record, states, prepared.problem)
-    names = list(dataset.truth)
-    truth = models_errors(data, names, np.array([dataset.truth_linear["c"]]),
-                          np.array([dataset.truth_linear["k"]]),
-                          np.array([[dataset.truth[n] for n in names]]))
-    return {"dataset": spec.name, "level": spec.level, "windows": data.windows.n_windows,
-            "truth_windows": None if truth.diverged[0] else float(truth.nmse[0]),
-            "noise_windows": noise_only(prepared, data), "truth_whole": truth_whole(prepared)}
+    linear = dataset.truth_linear
+    truth = _truth_error(data, dataset.truth, linear["c"], linear["k"])
+    plain = _truth_error(data, dataset.truth, linear["c"], linear["k"], offset=False)
+    row = {**label, "windows": data.windows.n_windows, "truth_windows": truth,
+           "truth_windows_no_offset": plain, "truth5_windows": None,
+           "noise_windows": noise_only(prepared, data), "truth_whole": truth_whole(prepared)}
+    if spec.rig == "wing":
+        five = _rig("wing").modal_truth((1, 2, 3, 4, 5))[spec.mode - 1]
+        row["truth5_windows"] = _truth_error(data, {n: a for n, a in five.terms.items() if a},
+                                             five.c, five.k)
+    return row
+
+
+def _truth_error(data: ShootingData, terms: dict, c: float, k: float,
+                 offset: bool = True) -> float | None:
+    names = list(terms)
+    error = models_errors(data, names, np.array([c]), np.array([k]),
+                          np.array([[terms[n] for n in names]]), offset=offset)
+    return None if error.diverged[0] else float(error.nmse[0])
+
+
+def burst_dataset(spec: DatasetSpec, kind: str) -> Dataset:
+    """The dataset of ``spec`` driven by a ``kind`` burst (the harness' own for the default kind).
+
+    The same steps as :func:`study.harness.make_dataset`: noise-free burst, seeded channel noise,
+    modal transform with the rig's linear modes.
+    """
+    if kind == default_kind(spec.mode):
+        return make_dataset(spec)
+    model = _rig(spec.rig)
+    modes = model.modes(5)
+    burst = appropriated_burst(model, spec.mode, level=spec.level * DEFAULT_LEVELS[spec.rig][spec.mode],
+                               pattern=true_pattern(model, spec.mode), kind=kind)
+    tau = 1.0 / (modes.zeta[spec.mode - 1] * 2.0 * np.pi * modes.freq_hz[spec.mode - 1])
+    record = burst.record
+    n = min(record.t.size, int(round((burst.t3 + spec.decay * tau) * model.fs)) + 1)
+    records = [noisy_record(record.force[:n], record.accel[:n], record.shaker_sensor, model.fs,
+                            noise, spec.seed) for noise in (spec.noise, 0.0)]
+    modal = [to_modal(r, modes.shapes, modes.shapes_at_shakers, modes.modal_mass, spec.mode)
+             for r in records]
+    truth = model.modal_truth(NONLINEAR_MODES)[spec.mode - 1]
+    return Dataset(spec=spec, record=modal[0], clean=modal[1], t1=burst.t1,
+                   truth={n: a for n, a in truth.terms.items() if a != 0.0},
+                   truth_linear={"c": truth.c, "k": truth.k})
 
 
 def noise_only(prepared: Prepared, data: ShootingData) -> float:
@@ -89,25 +145,34 @@ def truth_whole(prepared: Prepared) -> float | None:
 
 
 def calibration_specs(levels: Sequence[float] = LEVELS, noise: float = 0.01,
-                      seed: int = 0) -> list[DatasetSpec]:
-    """Every rig, nonlinear mode and level, the study's noise, one seed."""
-    return [DatasetSpec(rig=rig, mode=mode, noise=noise, seed=seed, level=level)
-            for rig in RIGS for mode in NONLINEAR_MODES for level in levels]
+                      seed: int = 0) -> list[tuple[DatasetSpec, str]]:
+    """Every rig, nonlinear mode, burst kind and level, the study's noise, one seed."""
+    return [(DatasetSpec(rig=rig, mode=mode, noise=noise, seed=seed, level=level), kind)
+            for rig in RIGS for mode in NONLINEAR_MODES for kind in KINDS for level in levels]
+
+
+def calibration_rows(quick: bool = False) -> list[dict]:
+    """The calibration rows (the default level only if ``quick``)."""
+    return [calibration_row(spec, kind)
+            for spec, kind in calibration_specs((1.0,) if quick else LEVELS)]
 
 
 def calibration_table(rows: Sequence[dict]) -> str:
     """The rows as a markdown table."""
-    lines = ["| record | level | windows | truth, windows (%) | noise only (%) | ratio | "
-             "truth, whole record (%) |", "|---|---|---|---|---|---|---|"]
+    lines = ["| rig | mode | burst | level | windows | truth, windows (%) | noise only (%) | "
+             "ratio | truth, no offset (%) | truth over modes 1-5 (%) | truth, whole record (%) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
+        head = f"| {row['rig']} | {row['mode']} | {row['kind']} | {row['level']:g} |"
         if "error" in row:
-            lines.append(f"| {row['dataset'].split('-')[0]} | {row['level']:g} | the rig's own "
-                         f"simulation diverged: no record | | | | |")
+            lines.append(f"{head} the rig's own simulation diverged: no record | | | | | | |")
             continue
-        t, n, w = row["truth_windows"], row["noise_windows"], row["truth_whole"]
-        lines.append(f"| {row['dataset'].split('-')[0]} | {row['level']:g} | {row['windows']} | "
-                     f"{_number(t)} | {_number(n)} | {_number(t / n if t is not None else None)} | "
-                     f"{_number(w)} |")
+        t, n = row["truth_windows"], row["noise_windows"]
+        lines.append(f"{head} {row['windows']} | {_number(t)} | {_number(n)} | "
+                     f"{_number(t / n if t is not None else None)} | "
+                     f"{_number(row['truth_windows_no_offset'])} | "
+                     f"{'' if row['truth5_windows'] is None and row['rig'] != 'wing' else _number(row['truth5_windows'])} | "
+                     f"{_number(row['truth_whole'])} |")
     return "\n".join(lines)
 
 
@@ -121,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="the default level only")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    rows = [calibration_row(spec) for spec in calibration_specs((1.0,) if args.quick else LEVELS)]
+    rows = calibration_rows(args.quick)
     print(json.dumps(rows, indent=1) if args.json else calibration_table(rows))
     return 0
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from nlrdm.errors import OptionError
+from nlrdm.errors import OptionError, RecordError
 from nlrdm.linear.signals import burst_sine
 from nlrdm.model.terms import encode, parse_term
 from nlrdm.nonlinear.identify import identify
@@ -141,3 +141,17 @@ def test_records_of_different_modes_are_not_fitted_together():
     other = ModalRecord(t=other.t, force=other.force, accel=other.accel, mass=MASS, mode=2)
     with pytest.raises(OptionError, match="one mode per identification"):
         identify([_record(), other], modes=(1, 2))
+
+
+def test_split_and_select_are_saved_with_the_model_and_read_back():
+    from nlrdm.model.settings import Settings
+
+    settings = identify(_record(), modes=(1, 2), select="simulation", split="blocks").equation.settings
+    assert (settings.split, settings.select) == ("blocks", "simulation")
+    data = settings.to_dict()
+    assert data["split"] == "blocks" and data["select"] == "simulation"
+    assert Settings.from_dict(data) == settings
+    old = {k: v for k, v in data.items() if k not in ("split", "select")}  # a file saved before
+    assert (Settings.from_dict(old).split, Settings.from_dict(old).select) == ("random", "equation")
+    with pytest.raises(RecordError, match="'split'"):
+        Settings.from_dict({**data, "split": "halves"})

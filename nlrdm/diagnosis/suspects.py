@@ -213,6 +213,7 @@ class _Context:
     present: frozenset[str]
     seed: int
     base: RegressionProblem
+    split: str = "random"
 
 
 def _context(record: ModalRecord, equation: ModalEquation, seed: int | None,
@@ -229,15 +230,16 @@ def _context(record: ModalRecord, equation: ModalEquation, seed: int | None,
     present = frozenset(effects_of([parse_term(n) for n in names], record.mode))
     seed = int((settings.seed if settings else DEFAULT_SEED) if seed is None else seed)
     terms = tuple(parse_term(n) for n in equation.terms)
+    split = settings.split if settings else "random"  # the identification's own split
     return _Context(record, states, modes, terms, present, seed,
-                    regression_problem(record, states, terms, seed))
+                    regression_problem(record, states, terms, seed, split), split)
 
 
 def _fit(ctx: _Context, extra: Sequence[Term] = ()) -> tuple[RegressionProblem, Selection]:
     """The model's terms plus ``extra`` (columns built by the pipeline), refitted on the training half."""
     problem = ctx.base
     if extra:
-        added = regression_problem(ctx.record, ctx.states, extra, ctx.seed)
+        added = regression_problem(ctx.record, ctx.states, extra, ctx.seed, ctx.split)
         problem = RegressionProblem(np.hstack([problem.theta, added.theta]), problem.y, problem.forced,
                                     problem.names + added.names, problem.forced_names, problem.train,
                                     problem.valid)

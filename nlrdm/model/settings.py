@@ -1,6 +1,7 @@
 """How an equation was identified: what a diagnosis needs to rebuild the same regression problem.
 
-Saved with the equation (DESIGN.md keys ``band_hz``, ``seed``, ``modes``, and ``start``), checked
+Saved with the equation (DESIGN.md keys ``band_hz``, ``seed``, ``modes``, and ``start``; ``split``
+and ``select`` added beside them), checked
 when it is built, so a model file with a bad setting is refused by name before any work starts.
 """
 
@@ -13,6 +14,12 @@ from nlrdm.errors import RecordError
 
 DEFAULT_SEED = 0
 """Seed of the random half split when none is given."""
+
+SPLITS = ("random", "blocks")
+"""Validation splits: random half of the instants (the paper's), or contiguous blocks."""
+SELECTS = ("equation", "simulation")
+"""Scores the tolerance rule can choose a model size by: the equation error of each size's best
+model, or its windowed simulation error (:mod:`nlrdm.nonlinear.selection.by_simulation`)."""
 
 
 @dataclass(frozen=True)
@@ -29,12 +36,18 @@ class Settings:
         Retained nonlinear modes (1-based, ascending).
     start : float or None
         First fitted time (s); None for the pipeline's default (half the peak response).
+    split : {"random", "blocks"}
+        Validation split (a model file without the key: ``"random"``, as before it was saved).
+    select : {"equation", "simulation"}
+        Score the model size was chosen by (without the key: ``"equation"``).
     """
 
     band_hz: tuple[float, float]
     seed: int = DEFAULT_SEED
     modes: tuple[int, ...] = ()
     start: float | None = None
+    split: str = "random"
+    select: str = "equation"
 
     def __post_init__(self) -> None:
         band = self.band_hz
@@ -46,17 +59,22 @@ class Settings:
             raise RecordError(f"'modes' {list(self.modes)!r} is not a list of mode numbers")
         if self.start is not None and not _is_number(self.start):
             raise RecordError(f"'start' {self.start!r} is not a time (s)")
+        if self.split not in SPLITS:
+            raise RecordError(f"'split' {self.split!r} is not one of {', '.join(SPLITS)}")
+        if self.select not in SELECTS:
+            raise RecordError(f"'select' {self.select!r} is not one of {', '.join(SELECTS)}")
 
     def to_dict(self) -> dict:
-        """JSON form: ``band_hz``, ``seed``, ``modes`` and, when set, ``start``."""
-        data = {"band_hz": list(self.band_hz), "seed": self.seed, "modes": list(self.modes)}
+        """JSON form: ``band_hz``, ``seed``, ``modes``, ``split``, ``select`` and, when set, ``start``."""
+        data = {"band_hz": list(self.band_hz), "seed": self.seed, "modes": list(self.modes),
+                "split": self.split, "select": self.select}
         return data if self.start is None else {**data, "start": self.start}
 
     @classmethod
     def from_dict(cls, data: dict) -> Settings | None:
         """The settings recorded in a model file's JSON; None when it records none (a linear mode)."""
         if "band_hz" not in data:
-            extra = [key for key in ("seed", "modes", "start") if key in data]
+            extra = [key for key in ("seed", "modes", "start", "split", "select") if key in data]
             if extra:
                 raise RecordError(f"'{extra[0]}' is recorded without 'band_hz'")
             return None
@@ -64,7 +82,8 @@ class Settings:
         if not isinstance(band, list) or not isinstance(modes, list):
             raise RecordError(f"'band_hz' {band!r} and 'modes' {modes!r} must be lists")
         return cls(band_hz=tuple(band), seed=data.get("seed", DEFAULT_SEED), modes=tuple(modes),
-                   start=data.get("start"))
+                   start=data.get("start"), split=data.get("split", "random"),
+                   select=data.get("select", "equation"))
 
 
 def _is_integer(value: object) -> bool:

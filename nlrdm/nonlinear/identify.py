@@ -280,7 +280,8 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
         validation={"nmse_equation": result.selection.nmse_valid, **pooled_simulation(fits),
                     "simulation_windows": result.front_simulation[_chosen_index(result)]},
         validity=validity_range(states, terms, modes),
-        settings=Settings(band_hz=band, seed=seed, modes=modes, start=start))
+        settings=Settings(band_hz=band, seed=seed, modes=modes, start=start, split=split,
+                          select=select))
     return Identification(equation, problem, result, fits)
 
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.metrics import nmse
+from nlrdm.model.settings import SPLITS
 
 
 def split_half(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -44,8 +45,6 @@ def split_half(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return np.sort(order[:half]), np.sort(order[half:])
 
 
-SPLITS = ("random", "blocks")
-"""How the samples are split: random half (the paper's), or contiguous blocks (DESIGN.md)."""
 
 N_BLOCKS = 10
 """Contiguous blocks of :func:`split_blocks`; every other one is validation."""

@@ -72,14 +72,15 @@ def joined_data(parts: Sequence[ShootingData]) -> ShootingData:
 
 
 def models_errors(data: ShootingData, names: Sequence[str], c: np.ndarray, k: np.ndarray,
-                  coeffs: np.ndarray) -> WindowedError:
+                  coeffs: np.ndarray, offset: bool = True) -> WindowedError:
     """Windowed simulation NMSE of models given by ``c``, ``k`` (n_models,) and term coefficients.
 
-    ``coeffs`` (n_models, len(names)) holds zeros for the terms a model lacks.
+    ``coeffs`` (n_models, len(names)) holds zeros for the terms a model lacks; ``offset``: each
+    window's static offsets estimated (:func:`nlrdm.simulation.shooting.windowed_errors`).
     """
     code = encode([parse_term(name) for name in names])
     return windowed_errors(data.mass, c, k, code, coeffs, data.mode, data.force, data.p_inputs,
-                           data.v_inputs, data.measured, data.windows, data.dt)
+                           data.v_inputs, data.measured, data.windows, data.dt, offset=offset)
 
 
 def front_errors(problem: RegressionProblem, front: Sequence[SizeBest],

@@ -6,13 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nlrdm.model.settings import SELECTS
+
 RULES = ("tolerance", "minimum")
 """Rules that choose one model from the best-per-size curve (see :func:`choose_size`)."""
 
-SELECTS = ("equation", "simulation")
-"""Scores a rule can be applied to: the equation error of each size's best model, or its windowed
-simulation error (:mod:`nlrdm.nonlinear.selection.by_simulation`)."""
-
+__all__ = ["SELECTS"]  # re-exported: the scores a rule applies to, saved with a model
 DEFAULT_SELECT = "equation"
 """The score ``nlrdm identify`` chooses by unless told (``--select``).
 
