@@ -32,9 +32,8 @@ from nlrdm.model.equation import ModalEquation
 from nlrdm.nonlinear.identify import shooting_data
 from nlrdm.nonlinear.selection.by_simulation import ShootingData, models_errors
 from nlrdm.nonlinear.states import modal_states
-from nlrdm.nonlinear.transform import band_limit
+from nlrdm.nonlinear.transform import band_limit, to_modal
 from nlrdm.simulation.models import simulate_mode
-from nlrdm.nonlinear.transform import to_modal
 from study.harness import (
     NONLINEAR_MODES,
     RIGS,
@@ -168,16 +167,64 @@ def calibration_table(rows: Sequence[dict]) -> str:
             lines.append(f"{head} the rig's own simulation diverged: no record | | | | | | |")
             continue
         t, n = row["truth_windows"], row["noise_windows"]
+        five = _number(row["truth5_windows"]) if row["rig"] == "wing" else ""
         lines.append(f"{head} {row['windows']} | {_number(t)} | {_number(n)} | "
                      f"{_number(t / n if t is not None else None)} | "
-                     f"{_number(row['truth_windows_no_offset'])} | "
-                     f"{'' if row['truth5_windows'] is None and row['rig'] != 'wing' else _number(row['truth5_windows'])} | "
+                     f"{_number(row['truth_windows_no_offset'])} | {five} | "
                      f"{_number(row['truth_whole'])} |")
     return "\n".join(lines)
 
 
 def _number(x: float | None) -> str:
     return "diverged" if x is None else f"{x:.3g}"
+
+
+CALIBRATED = 3.0
+"""A record is calibrated when the truth scores at most this many times the noise alone."""
+
+
+def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
+    """The report's calibration section (markdown) and its rows."""
+    rows = calibration_rows(quick)
+    scored = [r for r in rows if "error" not in r and r["truth_windows"] is not None]
+    good = [r for r in scored if r["truth_windows"] <= CALIBRATED * r["noise_windows"]]
+    bad = [f"{r['rig']} mode {r['mode']} {r['kind']} level {r['level']:g} "
+           f"({r['truth_windows'] / r['noise_windows']:.3g}x)" for r in scored if r not in good]
+    text = "\n".join([
+        "## Calibration of the simulation error: the exact equation against the noise alone", "",
+        "Each record's exact modal equation (the rig's truth, every term, library or not) scored "
+        "by the windowed simulation NMSE (windows of 3 cycles, validation samples of the random "
+        "half split), beside what the 1 % channel noise alone gives on the same samples (noisy "
+        "against noise-free band-limited displacement). The default windowed error estimates "
+        "each window's static offsets (the simulated mode's and those of every mode a term "
+        "takes a displacement of): a quadratic stiffness holds each `p_j` off zero, "
+        "accelerometers do not see it and the integration band removes it from the measured "
+        "state, the initial condition and the inputs; the window is then integrated from a state "
+        "consistent with the offsets and compared like with like. `no offset` is the error from "
+        "the band-limited measured state, as first built. `truth over modes 1-5` (wing) is the "
+        "rig's truth projected on five modes instead of the retained three: what the unmodelled "
+        "modes 4-5 cost. The whole-record column integrates the exact equation from rest over "
+        "the record (the paper's simulation): a chirp taking a hardening mode up its backbone "
+        "drifts in phase, so even the truth scores tens of percent there.", "",
+        calibration_table(rows), "",
+        f"Calibrated (truth within {CALIBRATED:g}x the noise): {len(good)} of {len(scored)} "
+        "records. Not calibrated: " + ("; ".join(bad) if bad else "none") + ".", "",
+        "Where the wing stays uncalibrated, the numbers say why. The static offset was the "
+        "largest part everywhere (the `no offset` column: up to 30x more); on the noise-free "
+        "wing at the default level, mode 2's windowed error of the truth is 0.855 % from the "
+        "band-limited integrated states, 0.840 % from the rig's exact modal states band-limited "
+        "(the integration costs nothing), 0.150 % from the exact states with their offsets, "
+        "0.0072 % with the five-mode truth on them: the offset is 82 %, modes 4-5 17 %. With the "
+        "offsets estimated, the wing's level-1 chirps keep 0.0033 % (mode 1, 5x the noise) and "
+        "0.116 % (mode 2; 0.015 % with the five-mode truth: the rest is modes 4-5, which the "
+        "retained-mode truth leaves out). These decomposition numbers come from a noise-free run "
+        "against the rig's exact modal coordinates made while building the offset estimate; "
+        "they are not regenerated here. At levels 3 and 10 the wing stays uncalibrated and the "
+        "five-mode truth does not score better: NOT explained yet. Two suspects, untested: the "
+        "offset is not constant over a window at high amplitude (a constant nuisance cannot "
+        "follow it), and the one-step (linearised) offset estimate. The replica (Eq. 15, no "
+        "unmodelled modes) is calibrated on every record it can produce.", ""])
+    return text, {"rows": rows, "calibrated": len(good), "records": len(scored)}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from nlrdm.io.write import write_json
 from nlrdm.linear.modal import ModalModel
-from study import comparison, diagnosis, identification, linear_stage, rig_report
+from study import calibration, comparison, diagnosis, identification, linear_stage, rig_report
 from study.bench import bench_section
 
 
@@ -36,6 +36,7 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
                       ("linear_stage", lambda: linear_stage.section(out, quick=quick)),
                       ("identification", lambda: identification.section(
                           out, quick=quick, wing_modal=ModalModel.load(out / "modal_model.json"))),
+                      ("calibration", lambda: calibration.section(out, quick=quick)),
                       ("comparison", lambda: comparison.section(out, quick=quick)),
                       ("diagnosis", lambda: (diagnosis.section(out, quick=quick), None)),
                       ("bench", lambda: bench_section(quick=quick))):
