@@ -15,10 +15,16 @@ __all__ = ["SELECTS"]  # re-exported: the scores a rule applies to, saved with a
 DEFAULT_SELECT = "equation"
 """The score ``nlrdm identify`` chooses by unless told (``--select``).
 
-Still the equation error: the windowed simulation error is measured against the band-limited
-displacement, which has lost the static offset that even terms (``p^2``, quadratic stiffness)
-produce, so a model holding the true quadratic term can simulate worse in the windows than one
-without it (a hidden quadratic stiffness: 0.176 % against 0.033 %).
+Chosen by the dynamic recovery experiment :func:`study.recovery.run_recovery` (3 sparse modal
+equations, one with quadratic stiffness, x noise 0.5, 1, 2, 5 % x 3 seeds, white and coloured,
+the whole pipeline on integrated burst records): the true support in 33/36 (white) and 24/36
+(coloured) cases by the equation error, 35/36 and 28/36 by the windowed simulation error (with
+its per-window static offsets, so ``p^2`` is no longer penalised). Neither returns it every time:
+at 2-5 % coloured noise the equation rule drops a weak true term and the simulation rule adds a
+spurious one, and twice chose the whole library. The simulation score recovers more often, but it
+is not yet calibrated on the wing above the lowest level (the report's calibration section: the
+exact equation up to hundreds of times the noise), and a score that does not tell the truth on
+the study's main rig should not choose its models by default. Until it does: the equation error.
 """
 
 DEFAULT_TOLERANCE = (0.05, 1e-4)
