@@ -47,15 +47,20 @@ def rig_ladder(mode: int, out_dir: Path) -> tuple[list[Rung], dict[str, float]]:
 
 
 def _rung_table(rungs: list[Rung]) -> str:
-    rows = ["| rung | library | selected terms | equation NMSE (%) | simulation NMSE (%) | verdict |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| rung | library | selected terms | equation NMSE (%) | simulation NMSE, windows (%) | "
+            "simulation NMSE, whole record (%) | verdict |", "|---|---|---|---|---|---|---|"]
     for k, rung in enumerate(rungs, start=1):
         library = "Eq. 14 cubic" + "".join(f" + {e}" for e in rung.effects)
         terms = ", ".join(f"`{n}`" for n in rung.equation.terms) or "none"
-        sim = "diverged" if rung.nmse_simulation is None else f"{rung.nmse_simulation:.4g}"
-        rows.append(f"| {k} | {library} | {terms} | {rung.nmse_equation:.4g} | {sim} | "
+        rows.append(f"| {k} | {library} | {terms} | {rung.nmse_equation:.4g} | "
+                    f"{_sim(rung.nmse_simulation_windows)} | {_sim(rung.nmse_simulation)} | "
                     f"{rung.report.verdict} |")
-    return "\n".join(rows)
+    notes = [f"Rung {k}: {rung.note}." for k, rung in enumerate(rungs, start=1) if rung.note]
+    return "\n".join(rows + ([""] + notes if notes else []))
+
+
+def _sim(value: float | None) -> str:
+    return "diverged" if value is None else f"{value:.4g}"
 
 
 def _suspect_table(rung: Rung) -> str:

@@ -9,6 +9,7 @@ least halve the validation NMSE. On data with nothing missing, no suspect may cl
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -21,6 +22,7 @@ from nlrdm.diagnosis.suspects import (
     RULE_RELATIVE,
     UNEXPLAINED,
     DiagnosisReport,
+    _verdict,
     band_share,
     diagnose,
     placebo_floor,
@@ -156,6 +158,7 @@ def test_hidden_effect_named_first_and_halves_validation_nmse(hidden, options, s
     assert top.confident, report.summary()
     assert top.nmse_after <= 0.5 * report.nmse, report.summary()
     assert report.verdict == f"missing {hidden}"
+    assert report.accepted == top
     assert "static_offset" in report.not_identifiable
 
 
@@ -368,3 +371,27 @@ def test_ladder_accepts_quadratic_stiffness_then_finds_nothing():
     assert rungs[1].nmse_equation <= 0.5 * rungs[0].nmse_equation
     assert rungs[-1].report.verdict == "nothing missing"
     assert rungs[1].equation.settings.modes == rungs[0].equation.settings.modes
+    assert rungs[1].nmse_simulation_windows <= rungs[0].nmse_simulation_windows
+    assert all(r.note is None for r in rungs)
+
+
+@pytest.mark.parametrize("name", ["cubic_damping-strong", "coulomb_friction-smooth"])
+def test_a_hidden_odd_effect_lowers_the_windowed_simulation_error_and_passes_both_rules(name):
+    hidden, options, start = HIDDEN[name]
+    record, report = _diagnosed(options, start)
+    assert report.simulation_windows_after < report.simulation_windows, report.summary()
+    equation = identify(record, "cubic", seed=options.get("seed", 0)).equation \
+        if start is None else start_model(record, start, options.get("seed", 0))
+    assert diagnose(record, equation, accept="simulation").accepted.effect == hidden
+
+
+def test_under_the_simulation_rule_an_effect_that_simulates_worse_is_not_accepted():
+    """The same report with a worse windowed simulation after the effect: accepted by the
+    equation rule, refused by the simulation rule, and the verdict says why."""
+    _, options, start = HIDDEN["quadratic_stiffness-one-mode"]
+    _, report = _diagnosed(options, start)
+    worse = dataclasses.replace(report, simulation_windows_after=2.0 * report.simulation_windows)
+    assert worse.accepted == report.suspects[0]                      # the equation rule (default)
+    strict = dataclasses.replace(worse, accept="simulation")
+    assert strict.accepted is None and strict.to_dict()["accepted"] is None
+    assert _verdict(report.suspects, None, 1.0, 2.0, "simulation").endswith("not accepted")

@@ -16,15 +16,18 @@ The rule that makes a suspect *confident*: it must cut the validation NMSE by at
 The floor is what chance buys: the cut obtained by adding the same columns circularly shifted in
 time (``PLACEBO_SHIFTS``), which keeps their spectra and destroys their relation to the residual.
 When no effect passes, the verdict is ``"nothing missing"`` and nothing is suggested (or
-:data:`UNEXPLAINED`, below).
+:data:`UNEXPLAINED`, below). A confident suspect is *accepted* only when the model's windowed
+simulation error over the validation windows (:mod:`nlrdm.simulation.shooting`) falls too: an
+effect that fits the restoring force better but simulates the response worse is not accepted,
+and the verdict says so.
 
 3. **Can the catalog say it?** When the residual loops against the displacement (it differs
    between loading and unloading at the same displacement: a history-dependent force,
    :func:`nlrdm.diagnosis.residuals.residual_loop`) and no confident suspect removes the loop,
    the report says so in ``unexplained``: the catalog cannot express what the residual shows.
 
-:func:`ladder` climbs from Eq. 14's cubic library: diagnose, accept the confident top suspect,
-refit with ``identify(..., add=[...])``, repeat.
+:func:`~nlrdm.diagnosis.ladder.ladder` climbs from Eq. 14's cubic library: diagnose, take the
+accepted suspect, refit with ``identify(..., add=[...])``, repeat.
 """
 
 from __future__ import annotations
@@ -39,16 +42,19 @@ from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import DEFAULT_SEED
 from nlrdm.model.terms import Term, evaluate, parse_term
-from nlrdm.nonlinear.identify import regression_problem, simulation_scores
+from nlrdm.nonlinear.identify import regression_problem, shooting_data, simulation_scores
 from nlrdm.nonlinear.library import EFFECTS, build_library, effect, effects_of
 from nlrdm.nonlinear.parameters import estimate_parameter, parameter_grid
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.by_simulation import models_errors
+from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS
 from nlrdm.nonlinear.states import ModalStates, modal_states, responding_modes
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.records import ModalRecord
 
 RULE_RELATIVE = 0.2
 """A confident suspect cuts the validation NMSE by at least this fraction of it."""
+
 RULE_FLOOR_FACTOR = 1.0
 """... and by more than this many times the noise floor (the placebo columns' best cut)."""
 PLACEBO_SHIFTS = (0.19, 0.43, 0.71)
@@ -131,6 +137,15 @@ class DiagnosisReport:
     unexplained : str or None
         Set when the residual is history-dependent and no catalog effect removes its loop: what
         the residual shows that the catalog cannot express.
+    simulation_windows, simulation_windows_after : float or None
+        Windowed simulation NMSE (%) over the validation windows of the model, and of the model
+        with the top suspect's terms added (None if it diverged or none was tried).
+    accept : {"equation", "simulation"}
+        What accepts a confident suspect: the equation error's rule alone, or that rule and a
+        fall of the windowed simulation error (an effect that fits the force better but
+        simulates the response worse is then refused). The default is the selection rules'
+        :data:`~nlrdm.nonlinear.selection.rules.DEFAULT_SELECT`, for the same reason: the
+        windowed error still penalises true even-power terms (their static offset), see there.
     """
 
     nmse: float
@@ -142,6 +157,14 @@ class DiagnosisReport:
     comparison: Comparison = field(repr=False)
     figures: tuple[str, ...] = ()
     unexplained: str | None = None
+    simulation_windows: float | None = None
+    simulation_windows_after: float | None = None
+    accept: str = DEFAULT_SELECT
+
+    @property
+    def simulation_falls(self) -> bool:
+        """The windowed simulation error falls with the top suspect's terms."""
+        return _simulation_holds(self.simulation_windows, self.simulation_windows_after)
 
     @property
     def loop(self) -> Loop:
@@ -150,8 +173,10 @@ class DiagnosisReport:
 
     @property
     def accepted(self) -> Suspect | None:
-        """The top suspect if it passes the rule, else None."""
-        return self.suspects[0] if self.suspects and self.suspects[0].confident else None
+        """The top suspect if it passes the rule and its simulation error does not rise, else None."""
+        if not (self.suspects and self.suspects[0].confident):
+            return None
+        return self.suspects[0] if self.accept == "equation" or self.simulation_falls else None
 
     def to_dict(self) -> dict:
         """JSON form (DESIGN.md): ``nmse``, ``suspects``, ``not_identifiable``, ``verdict``, ..."""
@@ -163,6 +188,10 @@ class DiagnosisReport:
             "rule": f"cut >= {100 * RULE_RELATIVE:g} % of nmse and > {RULE_FLOOR_FACTOR:g} x floor",
             "nmse_simulation": self.nmse_simulation,
             "simulation_after": self.simulation_after,
+            "simulation_windows": self.simulation_windows,
+            "simulation_windows_after": self.simulation_windows_after,
+            "accepted": None if self.accepted is None else self.accepted.effect,
+            "accept": self.accept,
             "worst_windows": [vars(w) for w in c.windows],
             "residual_by_amplitude": c.by_amplitude.to_dict(),
             "residual_by_velocity": c.by_velocity.to_dict(),
@@ -191,6 +220,11 @@ class DiagnosisReport:
             lines.append("not identifiable from accelerations: " + ", ".join(self.not_identifiable))
         if self.accepted and self.simulation_after is not None:
             lines.append(f"simulation NMSE with {self.accepted.effect}: {self.simulation_after:.4g} %")
+        if self.suspects and self.simulation_windows_after is not None:
+            trend = "falls" if self.simulation_falls else "rises"
+            lines.append(f"windowed simulation NMSE with {self.suspects[0].effect}: "
+                         f"{_pct(self.simulation_windows)} -> {_pct(self.simulation_windows_after)} "
+                         f"({trend}; accepted by the {self.accept} rule)")
         lines.append(f"verdict: {self.verdict}")
         if self.unexplained:
             lines.append(f"unexplained: {self.unexplained}")
@@ -364,7 +398,8 @@ def find_suspects(ctx: _Context, nmse_before: float, effects: Sequence[str] | No
 
 
 def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = None,
-             start: float | None = None, effects: Sequence[str] | None = None) -> DiagnosisReport:
+             start: float | None = None, effects: Sequence[str] | None = None,
+             accept: str = DEFAULT_SELECT) -> DiagnosisReport:
     """Compare a modal equation with the measurement and name the effect it is missing.
 
     Parameters
@@ -381,29 +416,63 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
         the model's ``settings.start`` if recorded, else the pipeline's (half the peak response).
     effects : sequence of str, optional
         The candidate effects to try; default every effect of the catalog.
+    accept : {"equation", "simulation"}
+        What accepts a confident suspect (:class:`DiagnosisReport`): the equation error's rule
+        alone, or also a fall of the windowed simulation error over the validation windows.
 
     Returns
     -------
     DiagnosisReport
     """
+    if accept not in SELECTS:
+        raise OptionError(f"unknown accept rule {accept!r}; known: {', '.join(SELECTS)}")
     ctx = _context(record, equation, seed, start)
     problem, selection = _fit(ctx)
     simulated, scores = simulation_scores(record, ctx.states, problem, selection)
     suspects, hidden = find_suspects(ctx, selection.nmse_valid, effects)
     after = _simulation_after(ctx, suspects[0]) if suspects else None
+    windows = _windowed(ctx, problem, selection)
+    windows_after = _windowed(ctx, *_fit(ctx, [parse_term(n) for n in suspects[0].terms])) \
+        if suspects else None
     freq = float(np.sqrt(selection.forced["k"] / equation.mass) / (2.0 * np.pi)) \
         if selection.forced["k"] > 0 else equation.frequency_hz
     comparison = compare(ctx.record, ctx.states, problem, selection, simulated, freq)
     unexplained = _unexplained(ctx, comparison.loop, suspects)
     return DiagnosisReport(selection.nmse_valid, scores["nmse_simulation"], suspects, hidden,
-                           _verdict(suspects, unexplained), after, comparison,
-                           unexplained=unexplained)
+                           _verdict(suspects, unexplained, windows, windows_after, accept), after,
+                           comparison, unexplained=unexplained, simulation_windows=windows,
+                           simulation_windows_after=windows_after, accept=accept)
 
 
-def _verdict(suspects: Sequence[Suspect], unexplained: str | None) -> str:
+def _verdict(suspects: Sequence[Suspect], unexplained: str | None, windows: float | None,
+             windows_after: float | None, accept: str = DEFAULT_SELECT) -> str:
     if suspects and suspects[0].confident:
-        return f"missing {suspects[0].effect}"
+        if accept == "equation" or _simulation_holds(windows, windows_after):
+            return f"missing {suspects[0].effect}"
+        after = "diverges" if windows_after is None else f"rises to {windows_after:.3g} %"
+        return (f"{suspects[0].effect} cuts the equation error, but the windowed simulation error "
+                f"{after} (from {windows:.3g} %): not accepted")
     return "nothing missing" if unexplained is None else UNEXPLAINED
+
+
+def _pct(value: float | None) -> str:
+    return "diverged" if value is None else f"{value:.4g} %"
+
+
+def _simulation_holds(before: float | None, after: float | None) -> bool:
+    """The held-out windowed simulation error falls with the effect (from a diverging model, any
+    finite error is a fall)."""
+    return after is not None and (before is None or after < before)
+
+
+def _windowed(ctx: _Context, problem: RegressionProblem, selection: Selection) -> float | None:
+    """Windowed simulation NMSE (%) of a refitted model over the validation windows."""
+    data = shooting_data(ctx.record, ctx.states, problem)
+    names = list(selection.terms)
+    errors = models_errors(data, names, np.array([selection.forced["c"]]),
+                           np.array([selection.forced["k"]]),
+                           np.array([[selection.coefficients[n] for n in names]]))
+    return None if errors.diverged[0] else float(errors.nmse[0])
 
 
 def _simulation_after(ctx: _Context, suspect: Suspect) -> float | None:
