@@ -73,6 +73,9 @@ def _parser() -> argparse.ArgumentParser:
     identify.add_argument("--modes", type=_mode_list, help="retained nonlinear modes, e.g. 1,2,3")
     identify.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                           help="integration band (Hz)")
+    identify.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"),
+                          help="fit window (s): first and last fitted times, for a response that "
+                          "does not decay (a sweep's passage through resonance)")
     identify.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help="seed of the random half split")
     identify.add_argument("--split", default="random", choices=SPLITS,
                           help="validation samples: random half (the paper's) or contiguous blocks")
@@ -287,11 +290,12 @@ def _identify(args: argparse.Namespace) -> str:
         guard_output(args.out, inputs)
     records = [_identified_record(path, args.modal, args.mode, _read_options(args))
                for path in args.records]
+    start, stop = args.window or (None, None)
     result = identify(records, library=args.library, add=args.add, modes=args.modes,
                       seed=args.seed, band_hz=tuple(args.band) if args.band else None,
-                      split=args.split, select=args.select)
-    for path, record in zip(args.records, records):  # after the checks: a refusal stays one line
-        _warn_if_ringing(path, record)
+                      split=args.split, select=args.select, start=start, stop=stop)
+    for path, record in zip(args.records, records) if args.window is None else ():
+        _warn_if_ringing(path, record)  # after the checks: a refusal stays one line
     payload = _identification_payload(result)
     if args.out:
         write_json(args.out, _identification_payload(result, timing=False))

@@ -258,7 +258,7 @@ def _context(record: ModalRecord, equation: ModalEquation, seed: int | None,
     band = settings.band_hz if settings else None
     if start is None and settings:
         start = settings.start
-    states = modal_states(record, band, start)
+    states = modal_states(record, band, start, settings.stop if settings else None)
     modes = settings.modes if settings and settings.modes else responding_modes(states, record.mode)
     names = list(equation.terms) + [n for n in equation.library if n not in equation.terms]
     present = frozenset(effects_of([parse_term(n) for n in names], record.mode))

@@ -1,7 +1,7 @@
 """How an equation was identified: what a diagnosis needs to rebuild the same regression problem.
 
-Saved with the equation (DESIGN.md keys ``band_hz``, ``seed``, ``modes``, and ``start``; ``split``
-and ``select`` added beside them), checked
+Saved with the equation (DESIGN.md keys ``band_hz``, ``seed``, ``modes``, ``start`` and ``stop``;
+``split`` and ``select`` added beside them), checked
 when it is built, so a model file with a bad setting is refused by name before any work starts.
 """
 
@@ -36,6 +36,8 @@ class Settings:
         Retained nonlinear modes (1-based, ascending).
     start : float or None
         First fitted time (s); None for the pipeline's default (half the peak response).
+    stop : float or None
+        Last fitted time (s); None for the pipeline's default (the end of the decay).
     split : {"random", "blocks"}
         Validation split (a model file without the key: ``"random"``, as before it was saved).
     select : {"equation", "simulation"}
@@ -46,6 +48,7 @@ class Settings:
     seed: int = DEFAULT_SEED
     modes: tuple[int, ...] = ()
     start: float | None = None
+    stop: float | None = None
     split: str = "random"
     select: str = "equation"
 
@@ -57,24 +60,31 @@ class Settings:
             raise RecordError(f"'seed' {self.seed!r} is not an integer >= 0")
         if not all(_is_integer(m) and m >= 1 for m in self.modes):
             raise RecordError(f"'modes' {list(self.modes)!r} is not a list of mode numbers")
-        if self.start is not None and not _is_number(self.start):
-            raise RecordError(f"'start' {self.start!r} is not a time (s)")
+        for key in ("start", "stop"):
+            value = getattr(self, key)
+            if value is not None and not _is_number(value):
+                raise RecordError(f"'{key}' {value!r} is not a time (s)")
+        if self.start is not None and self.stop is not None and self.stop <= self.start:
+            raise RecordError(f"'stop' {self.stop!r} is not after 'start' {self.start!r}")
         if self.split not in SPLITS:
             raise RecordError(f"'split' {self.split!r} is not one of {', '.join(SPLITS)}")
         if self.select not in SELECTS:
             raise RecordError(f"'select' {self.select!r} is not one of {', '.join(SELECTS)}")
 
     def to_dict(self) -> dict:
-        """JSON form: ``band_hz``, ``seed``, ``modes``, ``split``, ``select`` and, when set, ``start``."""
+        """JSON form: ``band_hz``, ``seed``, ``modes``, ``split``, ``select`` and, when set,
+        ``start`` and ``stop``."""
         data = {"band_hz": list(self.band_hz), "seed": self.seed, "modes": list(self.modes),
                 "split": self.split, "select": self.select}
-        return data if self.start is None else {**data, "start": self.start}
+        return {**data, **{key: getattr(self, key) for key in ("start", "stop")
+                           if getattr(self, key) is not None}}
 
     @classmethod
     def from_dict(cls, data: dict) -> Settings | None:
         """The settings recorded in a model file's JSON; None when it records none (a linear mode)."""
         if "band_hz" not in data:
-            extra = [key for key in ("seed", "modes", "start", "split", "select") if key in data]
+            extra = [key for key in ("seed", "modes", "start", "stop", "split", "select")
+                     if key in data]
             if extra:
                 raise RecordError(f"'{extra[0]}' is recorded without 'band_hz'")
             return None
@@ -82,8 +92,8 @@ class Settings:
         if not isinstance(band, list) or not isinstance(modes, list):
             raise RecordError(f"'band_hz' {band!r} and 'modes' {modes!r} must be lists")
         return cls(band_hz=tuple(band), seed=data.get("seed", DEFAULT_SEED), modes=tuple(modes),
-                   start=data.get("start"), split=data.get("split", "random"),
-                   select=data.get("select", "equation"))
+                   start=data.get("start"), stop=data.get("stop"),
+                   split=data.get("split", "random"), select=data.get("select", "equation"))
 
 
 def _is_integer(value: object) -> bool:

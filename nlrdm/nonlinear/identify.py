@@ -224,7 +224,7 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
              add: Sequence[str] = (), modes: Sequence[int] | None = None, seed: int = DEFAULT_SEED,
              band_hz: tuple[float, float] | None = None, start: float | None = None,
              params: Mapping[str, float] | None = None, split: str = "random",
-             select: str = DEFAULT_SELECT) -> Identification:
+             select: str = DEFAULT_SELECT, stop: float | None = None) -> Identification:
     """Identify the nonlinear modal equation of the appropriated mode of one or several records.
 
     Several records (e.g. the same mode at several levels) are fitted jointly: one equation, the
@@ -246,9 +246,10 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
         record.
     seed : int
         Seed of the random half split.
-    band_hz, start : optional
-        Integration band (Hz; default from the first record) and first fitted time (s); see
-        :func:`modal_states`.
+    band_hz, start, stop : optional
+        Integration band (Hz; default from the first record), first and last fitted times (s;
+        default from half the peak response to the end of the decay); see :func:`modal_states`.
+        A record that does not decay (a sweep, a steady multisine) needs ``stop``.
     params : mapping, optional
         Free parameters of effects, fixed instead of estimated.
     split : {"random", "blocks"}
@@ -261,7 +262,7 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
     for name in add:
         effect(name)
     band = band_hz or integration_band(records[0])
-    states = tuple(modal_states(r, band, start) for r in records)
+    states = tuple(modal_states(r, band, start, stop) for r in records)
     modes = _retained(modes, states, records[0])
     terms = candidate_terms(records, states, library, add, modes, seed, params, split)
     problems = [regression_problem(r, s, terms, seed, split) for r, s in zip(records, states)]
@@ -280,8 +281,8 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
         validation={"nmse_equation": result.selection.nmse_valid, **pooled_simulation(fits),
                     "simulation_windows": result.front_simulation[_chosen_index(result)]},
         validity=validity_range(states, terms, modes),
-        settings=Settings(band_hz=band, seed=seed, modes=modes, start=start, split=split,
-                          select=select))
+        settings=Settings(band_hz=band, seed=seed, modes=modes, start=start, stop=stop,
+                          split=split, select=select))
     return Identification(equation, problem, result, fits)
 
 

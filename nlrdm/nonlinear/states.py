@@ -29,7 +29,7 @@ class ModalStates:
         ``G[p]`` and ``G[v]``: the always-in columns of the regression and the measured response
         that a simulation is compared with. For integrated accelerations they equal ``p``, ``v``.
     window : ndarray of bool, shape (N,)
-        Samples from the end of the ramp-up to the end of the decay.
+        Samples fitted: from the end of the ramp-up to the end of the decay, or a given window.
     band_hz : (float, float)
         Band of G (Hz).
     """
@@ -63,7 +63,7 @@ def dominant_frequency(a: np.ndarray, dt: float) -> float:
 
 
 def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None,
-                 start: float | None = None) -> ModalStates:
+                 start: float | None = None, stop: float | None = None) -> ModalStates:
     """Modal velocities and displacements, and the part of the record to fit.
 
     Parameters
@@ -74,6 +74,10 @@ def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None
     start : float, optional
         First time fitted (s), the burst's t1; by default the time the response first reaches
         half its peak (the ramp-up is left out, as in the paper).
+    stop : float, optional
+        Last time fitted (s); by default the end of the decay. A response that does not decay
+        (a sweep, a steady multisine) needs it: its fit window is a passage through resonance
+        or whole periods, away from the record's ends.
     """
     band = band_hz or integration_band(record)
     check_band(record, band)
@@ -88,7 +92,7 @@ def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None
     if start is None:
         start = record.t[int(np.argmax(own >= 0.5 * own.max()))]
     return ModalStates(p=p, v=v, p_band=p_band, v_band=v_band,
-                       window=response_window(own, record.t, start), band_hz=band)
+                       window=response_window(own, record.t, start, stop=stop), band_hz=band)
 
 
 def responding_modes(states: ModalStates, mode: int, share: float = 0.05) -> tuple[int, ...]:

@@ -128,8 +128,9 @@ def integrate_fd(a: np.ndarray, dt: float, band_hz: tuple[float, float]) -> tupl
 
 
 def response_window(p: np.ndarray, t: np.ndarray, start: float = 0.0,
-                    threshold: float = 0.01) -> np.ndarray:
-    """Samples from ``start`` to the end of the decay (paper: t1 to "all responses decayed").
+                    threshold: float = 0.01, stop: float | None = None) -> np.ndarray:
+    """Samples from ``start`` to the end of the decay (paper: t1 to "all responses decayed"),
+    or to ``stop`` when the response does not decay (a sweep's passage through resonance).
 
     Parameters
     ----------
@@ -141,16 +142,59 @@ def response_window(p: np.ndarray, t: np.ndarray, start: float = 0.0,
         First time kept (s), normally the end of the burst's ramp-up t1.
     threshold : float
         The decay ends at the last sample whose magnitude exceeds ``threshold`` times the peak.
+    stop : float, optional
+        Last time kept (s); given, it replaces the end of the decay.
 
     Returns
     -------
     ndarray of bool, shape (N,)
+
+    Raises
+    ------
+    OptionError
+        If ``stop`` is not after ``start``, or the window holds no sample.
     """
-    magnitude = np.abs(p)
-    last = int(np.flatnonzero(magnitude > threshold * magnitude.max())[-1])
     keep = t >= start
-    keep[last + 1:] = False
+    if stop is None:
+        magnitude = np.abs(p)
+        keep[int(np.flatnonzero(magnitude > threshold * magnitude.max())[-1]) + 1:] = False
+        return keep
+    if stop <= start:
+        raise OptionError(f"fit window ends at {stop} s, not after its start {start} s")
+    keep &= t <= stop
+    if not keep.any():
+        raise OptionError(f"fit window {start}-{stop} s holds no sample of the record "
+                          f"({t[0]}-{t[-1]} s)")
     return keep
+
+
+def transform_leakage(shapes_kept: np.ndarray, shapes_excluded: np.ndarray) -> np.ndarray:
+    """What each mode left out of the pseudo-inverse puts into the kept modal coordinates.
+
+    With fewer sensors than modes, :func:`modal_accelerations` inverts the shapes of the kept
+    modes only; a left-out mode j moving with modal acceleration ``a_j`` then adds
+    ``L[:, j] * a_j`` to the kept coordinates, ``L = pinv(Phi_kept) @ Phi_excluded``.
+
+    Parameters
+    ----------
+    shapes_kept : ndarray, shape (n_sensors, R)
+        Shapes of the modes in the pseudo-inverse, R <= n_sensors.
+    shapes_excluded : ndarray, shape (n_sensors, E)
+        Shapes of the modes left out, same scaling.
+
+    Returns
+    -------
+    ndarray, shape (R, E)
+        Modal acceleration of each kept mode per unit modal acceleration of each left-out mode
+        (zero when a left-out shape is a combination the sensors see as orthogonal to the kept).
+    """
+    if shapes_excluded.shape[0] != shapes_kept.shape[0]:
+        raise OptionError(f"kept shapes at {shapes_kept.shape[0]} sensors, left-out shapes at "
+                          f"{shapes_excluded.shape[0]}")
+    if shapes_kept.shape[1] > shapes_kept.shape[0]:
+        raise OptionError(
+            f"{shapes_kept.shape[1]} modes cannot be separated with {shapes_kept.shape[0]} sensors")
+    return np.linalg.pinv(shapes_kept) @ shapes_excluded
 
 
 def to_modal(record: PhysicalRecord, shapes: np.ndarray, shapes_at_shakers: np.ndarray,
