@@ -1,4 +1,5 @@
-"""``python -m study {rig, run, sweep, bench}``: the virtual rigs, the comparison study, speed."""
+"""``python -m study {rig, run, sweep, bench, f16}``: the virtual rigs, the comparison study, speed,
+the F-16 ground vibration test."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import matplotlib
 
@@ -29,7 +31,22 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="smaller sizes")
     bench.add_argument("--rules", action="store_true",
                        help="the selection-rule check against known sparse models instead")
+    f16 = commands.add_parser("f16", help="the F-16 ground vibration test, end to end")
+    f16.add_argument("--data", help="folder of the benchmark's .mat files")
+    f16.add_argument("--json", action="store_true", help="print one JSON object")
+    f16.add_argument("--out", help="write the figures into this folder")
     return parser
+
+
+def _f16(args: argparse.Namespace) -> str:
+    from study.f16.analysis import analyse
+    from study.f16.data import find_data
+    from study.f16.summary import figures, format_result
+
+    result = analyse(find_data(args.data))
+    if args.out:
+        figures(result, Path(args.out))
+    return json.dumps(result.to_dict(), indent=2) if args.json else format_result(result)
 
 
 def _rig(args: argparse.Namespace) -> str:
@@ -74,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # the study's figures are only written to files: no display needed, chosen once, here
     matplotlib.use("Agg")
     return run_command("study", _parser(), {"rig": _rig, "run": _run, "sweep": _sweep,
-                                            "bench": _bench}, argv)
+                                            "bench": _bench, "f16": _f16}, argv)
 
 
 if __name__ == "__main__":

@@ -158,6 +158,7 @@ EFFECTS: dict[str, Effect] = {
 
 #: Named libraries: the effects they are built from.
 LIBRARIES: dict[str, tuple[str, ...]] = {
+    "linear": (),
     "cubic": ("cubic_stiffness", "cross_coupling"),
     "quadratic+cubic": ("quadratic_stiffness", "cubic_stiffness", "cross_coupling"),
 }

@@ -1,0 +1,195 @@
+"""``python -m study f16``: the F-16 ground vibration test end to end, every method side by side.
+
+levels → linear modal model (lowest estimation level) → torsion coordinate and its leakage →
+held-out ladder (NL-RDM) → the baselines on the last rung's regression problem → the NARX peer →
+e_RMS of the three sensors and equation NMSE on each test level, per method.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.signal
+
+from baselines import METHODS
+from nlrdm.errors import IdentificationError
+from nlrdm.nonlinear.states import modal_states
+from study.f16.coordinate import ModalFilter, choose_filter, end_leakage, passage_window, torsion_record
+from study.f16.data import ESTIMATION_LEVELS, TEST_LEVELS, decimate, load_level
+from study.f16.evaluation import LevelScore
+from study.f16.linearisation import equivalent_linear
+from study.f16.narx import NarxSettings, compare
+from study.f16.sensors import ModalBasis, simulate_sensors
+from study.f16.torsion import (
+    BAND_HZ,
+    PASSAGE_HZ,
+    Rung,
+    TorsionData,
+    held_out_ladder,
+    score_simulation,
+    selection_equation,
+    test_nmse,
+    torsion_mode,
+)
+
+DECIMATION = 4
+"""400 Hz → 100 Hz for the nonlinear stage (the torsion's third harmonic is ~22 Hz)."""
+
+
+@dataclass(frozen=True)
+class F16Result:
+    """Everything ``python -m study f16`` reports (see :meth:`to_dict` for the JSON)."""
+
+    modal: dict
+    levels: list[dict]
+    data: TorsionData
+    filters: tuple[ModalFilter, ...]
+    ends: dict
+    rungs: list[Rung]
+    scores: dict[str, dict[int, LevelScore]]
+    nmse: dict[str, dict[int, float]]
+    physics: list[dict]
+
+    def to_dict(self) -> dict:
+        """The DESIGN.md JSON of ``python -m study f16 --json``."""
+        last = self.rungs[-1]
+        return {
+            "modal": self.modal, "levels": self.levels,
+            "torsion": {
+                "mode": self.data.mode, "frequency_hz": float(self.data.basis.freq_hz[self.data.mode - 1]),
+                "terms": dict(last.equation.terms), "c": last.equation.c, "k": last.equation.k,
+                "effects": list(last.equation.effects),
+                "estimation_levels": list(ESTIMATION_LEVELS),
+                "coordinate": self.filters[0].to_dict(), "end_leakage": self.ends,
+                "window_s": {str(k): list(v) for k, v in self.data.window_s.items()},
+                "rate_hz": {"identification": 1.0 / self.data.physical[TEST_LEVELS[0]].dt,
+                            "scores": next(iter(self.scores["linear"].values())).rate_hz},
+                "test": [self._test_row(level) for level in TEST_LEVELS]},
+            "diagnosis": {"rungs": [self._rung_row(r) for r in self.rungs],
+                          "physics": self.physics, "unexplained": self.unexplained()}}
+
+    def _test_row(self, level: int) -> dict:
+        return {"level": level,
+                "e_rms": {m: _finite(s[level].e_rms) for m, s in self.scores.items()},
+                "e_rms_relative": {m: _finite(s[level].e_rms_relative)
+                                   for m, s in self.scores.items()},
+                "nmse_equation": {m: v[level] for m, v in self.nmse.items()}}
+
+    @staticmethod
+    def _rung_row(rung: Rung) -> dict:
+        return rung.to_dict()
+
+    def unexplained(self) -> dict:
+        """What the last rung leaves: its relative e_RMS and equation NMSE per test level."""
+        last = self.rungs[-1]
+        return {"e_rms_relative": {str(k): list(s.e_rms_relative) for k, s in last.e_rms_test.items()},
+                "nmse_equation": {str(k): v for k, v in last.nmse_test.items()},
+                "note": "the other five modes are linear (level-3 modal model) in every method; "
+                        "their softening with level is not modelled"}
+
+
+def _finite(values) -> list:
+    return [float(v) if np.isfinite(v) else None for v in values]
+
+
+def analyse(folder: str | Path) -> F16Result:
+    """Run the whole F-16 analysis on the benchmark's files in `folder`."""
+    from nlrdm.linear.modal import estimate_modal_model
+
+    full = {level: load_level(folder, "sweep", level) for level in (*ESTIMATION_LEVELS, *TEST_LEVELS)}
+    model = estimate_modal_model([full[ESTIMATION_LEVELS[0]]])
+    basis = ModalBasis(model.freq_hz, model.zeta, model.modal_mass, model.shapes,
+                       model.shapes_at_shakers[0])
+    data, filters, ends = torsion_data(full, basis)
+    rungs, last = held_out_ladder(data)
+    scores = {"linear": {lv: score_simulation(data, "linear", None, lv) for lv in TEST_LEVELS}}
+    nmse = {}
+    methods = {"nlrdm": rungs[-1].equation}
+    if last is not None:
+        methods.update(_baselines(data, last))
+    for name, equation in methods.items():
+        scores[name] = {lv: score_simulation(data, name, equation, lv) for lv in TEST_LEVELS}
+        nmse[name] = {lv: test_nmse(data, equation, lv) for lv in TEST_LEVELS}
+    nmse["linear_refit"] = dict(rungs[0].nmse_test)
+    scores["linear_refit"] = dict(rungs[0].e_rms_test)
+    narx = [s for s in compare(folder, "sweep", NarxSettings()) if s.kind == "simulation"]
+    scores["sysidentpy_narx"] = {s.level: s for s in narx if s.method == "narx"}
+    scores["sysidentpy_arx"] = {s.level: s for s in narx if s.method == "arx"}
+    return F16Result(modal=_modal_json(model), levels=track_levels(folder), data=data,
+                     filters=filters, ends=ends, rungs=rungs, scores=scores, nmse=nmse,
+                     physics=physics(data, rungs[-1]))
+
+
+def torsion_data(full: Mapping[int, object], basis: ModalBasis):
+    """Decimated levels, windows, the least-leaking torsion coordinate, and the end check."""
+    physical = {level: decimate(record, DECIMATION) for level, record in full.items()}
+    windows = {level: passage_window(record, PASSAGE_HZ) for level, record in physical.items()}
+    mode = torsion_mode(basis)
+    first = physical[ESTIMATION_LEVELS[0]]
+    linear = simulate_sensors(basis, first.force, first.dt)
+    filters = choose_filter(basis, linear, first.dt, mode, BAND_HZ,
+                            _mask(first.t, windows[ESTIMATION_LEVELS[0]]))
+    kept = filters[0].kept
+    modal = {level: torsion_record(physical[level], basis, kept, mode) for level in physical}
+    ends = {str(level): end_leakage(modal[level], BAND_HZ, _mask(modal[level].t, windows[level]))
+            .to_dict() for level in ESTIMATION_LEVELS}
+    data = TorsionData(mode=mode, basis=basis,
+                       estimation={lv: modal[lv] for lv in ESTIMATION_LEVELS},
+                       test={lv: modal[lv] for lv in TEST_LEVELS}, physical=physical,
+                       window_s=windows, band_hz=BAND_HZ)
+    return data, filters, ends
+
+
+def _mask(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    return (t >= window[0]) & (t <= window[1])
+
+
+def _baselines(data: TorsionData, last) -> dict:
+    """Every selection method of ``baselines.METHODS`` on the last rung's joint problem."""
+    equations = {}
+    for name, select in METHODS.items():
+        if name == "exhaustive":
+            continue  # the exhaustive search is NL-RDM's own, already in as "nlrdm"
+        try:
+            equations[name] = selection_equation(data, select(last.problem))
+        except IdentificationError:
+            continue
+    return equations
+
+
+def physics(data: TorsionData, rung: Rung) -> list[dict]:
+    """Per test level: the torsion amplitude and the equation's equivalent frequency and damping."""
+    rows = []
+    for level, record in data.test.items():
+        states = modal_states(record, data.band_hz, *data.window_s[level])
+        p = states.p_band[states.window, data.mode - 1]
+        amplitude = float(np.max(np.abs(scipy.signal.hilbert(p))))
+        rows.append({"level": level, **equivalent_linear(rung.equation, amplitude).to_dict()})
+    return rows
+
+
+def track_levels(folder: str | Path) -> list[dict]:
+    """Each level's linear modes (sweep and multisine), from the linear stage."""
+    from nlrdm.linear.modal import estimate_modal_model
+
+    rows = []
+    for excitation in ("sweep", "multisine"):
+        for level in range(1, 8):
+            record = load_level(folder, excitation, level)
+            try:
+                model = estimate_modal_model([record])
+            except IdentificationError:
+                continue
+            rows.append({"excitation": excitation, "level": level,
+                         "force_n": float(np.percentile(np.abs(record.force), 99.5)),
+                         "modes": [{"frequency_hz": float(f), "damping_ratio": float(z)}
+                                   for f, z in zip(model.freq_hz, model.zeta)]})
+    return rows
+
+
+def _modal_json(model) -> dict:
+    return {"modes": [{"frequency_hz": float(f), "damping_ratio": float(z), "modal_mass": float(m)}
+                      for f, z, m in zip(model.freq_hz, model.zeta, model.modal_mass)]}
