@@ -1,0 +1,148 @@
+"""The F-16 torsion study's pieces: fit window end, leakage of the modal filter, the sensors'
+simulation, the describing function, the sweep passage, and NL-RDM recovering a known softening
+joint from one shaker and three sensors; then the sweep window and end leakage on the real files
+(a missing data folder fails, it does not skip).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from nlrdm.errors import OptionError, RecordError
+from nlrdm.model.equation import ModalEquation
+from nlrdm.model.settings import Settings
+from nlrdm.nonlinear.identify import identify
+from nlrdm.nonlinear.transform import modal_accelerations, response_window, transform_leakage
+from nlrdm.records import PhysicalRecord
+from study.f16.coordinate import end_leakage, measure_filter, passage_window, torsion_record
+from study.f16.data import decimate, find_data, load_level
+from study.f16.linearisation import equivalent_linear
+from study.f16.sensors import ModalBasis, simulate_sensors
+
+SHAPES = np.array([[0.7, 0.5, 0.3], [1.0, 1.0, -0.6], [0.9, -0.8, 1.0]])
+"""Three modes at three sensors (sensor 1 at the shaker)."""
+
+
+def _basis(freq=(5.2, 7.3, 9.2), zeta=(0.01, 0.008, 0.007)) -> ModalBasis:
+    return ModalBasis(np.array(freq), np.array(zeta), np.array([900.0, 150.0, 200.0]), SHAPES,
+                      SHAPES[0])
+
+
+def _sweep(rate=100.0, duration=120.0, f0=10.0, f1=4.0, amplitude=40.0) -> tuple[np.ndarray, np.ndarray]:
+    t = np.arange(0.0, duration, 1.0 / rate)
+    return t, amplitude * scipy.signal.chirp(t, f0, duration, f1, method="linear")
+
+
+def test_response_window_stop_ends_the_fit_and_is_refused_before_start():
+    t = np.linspace(0.0, 10.0, 1001)
+    p = np.sin(2 * np.pi * t)  # never decays
+    keep = response_window(p, t, start=2.0, stop=5.0)
+    assert t[keep][0] == pytest.approx(2.0) and t[keep][-1] == pytest.approx(5.0)
+    with pytest.raises(OptionError, match="not after its start"):
+        response_window(p, t, start=5.0, stop=2.0)
+
+
+def test_settings_keep_stop_and_refuse_a_stop_before_start():
+    settings = Settings(band_hz=(1.0, 2.0), start=1.0, stop=3.0)
+    assert Settings.from_dict(settings.to_dict()) == settings
+    with pytest.raises(RecordError, match="'stop'"):
+        Settings(band_hz=(1.0, 2.0), start=3.0, stop=1.0)
+
+
+def test_transform_leakage_equals_the_pseudo_inverse_of_a_left_out_mode_against_lstsq():
+    kept, left_out = SHAPES[:, :2], SHAPES[:, 2:]
+    leak = transform_leakage(kept, left_out)
+    reference = np.linalg.lstsq(kept, left_out, rcond=None)[0]  # independent: least squares
+    np.testing.assert_allclose(leak, reference, rtol=1e-12)
+    a = np.array([[0.0, 0.0, 1.0]])  # only the left-out mode moves
+    np.testing.assert_allclose(modal_accelerations(a @ SHAPES.T, kept), leak.T, atol=1e-12)
+
+
+def test_simulated_sensor_equals_scipy_lsim_for_a_linear_structure():
+    basis = _basis()
+    t, force = _sweep(duration=30.0)
+    simulated = simulate_sensors(basis, force, t[1] - t[0]).accel
+    reference = np.zeros_like(simulated)
+    for r in range(3):  # independent reference: each mode's accelerance by scipy.signal.lsim
+        w, z, m = 2 * np.pi * basis.freq_hz[r], basis.zeta[r], basis.mass[r]
+        system = scipy.signal.lti([1.0 / m, 0, 0], [1.0, 2 * z * w, w**2])
+        a = scipy.signal.lsim(system, force * SHAPES[0, r], t, interp=True)[1]
+        reference += np.outer(a, SHAPES[:, r])
+    # RK4 with 4 substeps on a linearly interpolated force against the exact FOH solution
+    np.testing.assert_allclose(simulated, reference, atol=5e-4 * np.abs(reference).max())
+
+
+def test_describing_function_of_cubic_spring_and_coulomb_force_matches_the_analytic_ones():
+    mass, k, amplitude = 150.0, 3.0e5, 2e-3
+    cubic = equivalent_linear(ModalEquation(1, mass, 0.0, k, {"p1^3": -1e10}), amplitude)
+    assert cubic.stiffness["p1^3"] == pytest.approx(0.75 * -1e10 * amplitude**2, rel=1e-6)
+    friction = equivalent_linear(ModalEquation(1, mass, 0.0, k, {"tanh(v1/1e-06)": 5.0}), amplitude)
+    omega = 2 * np.pi * friction.frequency_hz
+    assert friction.damping["tanh(v1/1e-06)"] == pytest.approx(4 * 5.0 / (np.pi * omega * amplitude),
+                                                               rel=1e-3)
+
+
+def test_passage_window_matches_the_linear_chirp_times():
+    t, force = _sweep(duration=120.0, f0=10.0, f1=4.0)
+    record = PhysicalRecord(t=t, force=force[:, None], accel=np.ones((t.size, 3)) * force[:, None],
+                            shaker_sensor=np.array([0]))
+    start, stop = passage_window(record, (6.0, 8.0))
+    rate = (4.0 - 10.0) / 120.0  # Hz/s
+    assert start == pytest.approx((8.0 - 10.0) / rate, abs=0.05)
+    assert stop == pytest.approx((6.0 - 10.0) / rate, abs=0.05)
+
+
+@pytest.fixture(scope="module")
+def softening_joint():
+    """Three modes, mode 2 with a softening cubic spring; a 10 -> 4 Hz sweep at 100 Hz."""
+    basis = _basis()
+    t, force = _sweep()
+    truth = ModalEquation(2, 150.0, 2 * 0.008 * 2 * np.pi * 7.3 * 150.0,
+                          (2 * np.pi * 7.3) ** 2 * 150.0, {"p2^3": -2.0e10})
+    accel = simulate_sensors(basis, force, t[1] - t[0], truth).accel
+    record = PhysicalRecord(t=t, force=force[:, None], accel=accel, shaker_sensor=np.array([0]))
+    return basis, record, truth
+
+
+def test_nlrdm_recovers_the_softening_joint_through_the_modal_filter(softening_joint):
+    basis, record, truth = softening_joint
+    modal = torsion_record(record, basis, (1, 2, 3), 2)
+    start, stop = passage_window(record, (6.3, 8.3))
+    found = identify(modal, library="linear", add=["cubic_stiffness"], modes=(2,),
+                     band_hz=(6.0, 8.8), start=start, stop=stop).equation
+    assert found.settings.stop == stop
+    assert found.terms["p2^3"] == pytest.approx(truth.terms["p2^3"], rel=0.05)
+    assert found.k == pytest.approx(truth.k, rel=0.01)
+
+
+def test_leakage_of_a_left_out_mode_is_measured_and_vanishes_when_it_is_kept(softening_joint):
+    basis, record, _ = softening_joint
+    linear = simulate_sensors(basis, record.force, record.dt)
+    window = np.ones(record.t.size, dtype=bool)
+    left_out = measure_filter(basis, linear, record.dt, 2, (1, 2), (6.0, 8.8), window)
+    assert set(left_out.leakage) == {3} and left_out.total > 0.0
+    kept = measure_filter(basis, linear, record.dt, 2, (1, 2, 3), (6.0, 8.8), window)
+    assert kept.total == 0.0 and kept.leakage == {}
+
+
+@pytest.fixture(scope="module")
+def level3():
+    """Sweep level 3 of the real benchmark, decimated to 100 Hz."""
+    return decimate(load_level(find_data(), "sweep", 3), 4)
+
+
+def test_real_sweep_passes_the_torsion_band_mid_record(level3):
+    start, stop = passage_window(level3, (6.4, 7.9))
+    assert level3.t[0] + 100.0 < start < stop < level3.t[-1] - 60.0
+    assert stop - start == pytest.approx(1.5 / 0.05, rel=0.05)  # 1.5 Hz at 0.05 Hz/s
+
+
+def test_real_sweep_cut_ends_leak_nothing_into_the_torsion_window(level3):
+    basis = _basis()  # any three-mode filter: the check is on the record's ends
+    modal = torsion_record(level3, basis, (1, 2, 3), 2)
+    start, stop = passage_window(level3, (6.4, 7.9))
+    window = (level3.t >= start) & (level3.t <= stop)
+    ends = end_leakage(modal, (6.3, 8.3), window)
+    assert ends.tapered < 1e-6 and ends.padded < 1e-6
