@@ -12,6 +12,7 @@ from nlrdm.io.write import write_json
 from nlrdm.linear.modal import ModalModel
 from study import calibration, comparison, diagnosis, identification, linear_stage, rig_report
 from study.bench import bench_section
+from study.f16 import report as f16_report
 
 
 def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
@@ -39,7 +40,8 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
                       ("calibration", lambda: calibration.section(out, quick=quick)),
                       ("comparison", lambda: comparison.section(out, quick=quick)),
                       ("diagnosis", lambda: (diagnosis.section(out, quick=quick), None)),
-                      ("bench", lambda: bench_section(quick=quick))):
+                      ("bench", lambda: bench_section(quick=quick)),
+                      ("f16", lambda: f16_report.section(out))):
         text, result = run()
         sections.append(text)
         if name == "comparison":

@@ -131,7 +131,7 @@ def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence
 def candidate_terms(record: ModalRecord | Sequence[ModalRecord],
                     states: ModalStates | Sequence[ModalStates], library: str, add: Sequence[str],
                     modes: Sequence[int], seed: int, params: Mapping[str, float] | None = None,
-                    split: str = "random") -> list[Term]:
+                    split: str = "random", balance: bool = False) -> list[Term]:
     """The library's terms plus the added effects', free parameters estimated on the data.
 
     A free parameter (friction smoothing, freeplay gap) is chosen among
@@ -143,20 +143,22 @@ def candidate_terms(record: ModalRecord | Sequence[ModalRecord],
     chosen = dict(params or {})
     for name in effects:
         if effect(name).parameter and name not in chosen:
-            chosen[name] = _best_parameter(records, states, effects, modes, name, chosen, seed, split)
+            chosen[name] = _best_parameter(records, states, effects, modes, name, chosen, seed, split,
+                                           balance)
     return build_library(effects, modes, records[0].mode, chosen)
 
 
 def _best_parameter(records: tuple[ModalRecord, ...], states: tuple[ModalStates, ...],
                     effects: Sequence[str], modes: Sequence[int], name: str,
-                    known: Mapping[str, float], seed: int, split: str) -> float:
+                    known: Mapping[str, float], seed: int, split: str,
+                    balance: bool = False) -> float:
     """The parameter of ``name`` that fits best with the whole library in the model."""
     others = [e for e in effects if not effect(e).parameter or e in known]
     mode = records[0].mode
 
     def score(value: float) -> float:
         terms = build_library(others + [name], modes, mode, {**known, name: value})
-        problem = joint_problem(records, states, terms, seed, split)
+        problem = joint_problem(records, states, terms, seed, split, balance)
         columns = list(range(problem.n_candidates))
         try:
             return problem.score(columns, problem.fit(columns))
@@ -167,9 +169,21 @@ def _best_parameter(records: tuple[ModalRecord, ...], states: tuple[ModalStates,
 
 
 def joint_problem(records: Sequence[ModalRecord], states: Sequence[ModalStates],
-                  terms: Sequence[Term], seed: int, split: str = "random") -> RegressionProblem:
-    """Eq. 10 on every record, rows stacked, each record split on its own."""
+                  terms: Sequence[Term], seed: int, split: str = "random",
+                  balance: bool = False) -> RegressionProblem:
+    """Eq. 10 on every record, rows stacked, each record split on its own.
+
+    With ``balance``, each record's rows are divided by the RMS of its target, so that every
+    record (a low test level as much as a high one) weighs the same in the least squares.
+    """
     problems = [regression_problem(r, s, terms, seed, split) for r, s in zip(records, states)]
+    return stack(problems, balance)
+
+
+def stack(problems: Sequence[RegressionProblem], balance: bool = False) -> RegressionProblem:
+    """One record's problem, or several stacked (rows balanced per record if asked)."""
+    if balance:
+        problems = [p.scaled(1.0 / float(np.sqrt(np.mean(p.y**2)))) for p in problems]
     return problems[0] if len(problems) == 1 else RegressionProblem.stacked(problems)
 
 
@@ -224,7 +238,8 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
              add: Sequence[str] = (), modes: Sequence[int] | None = None, seed: int = DEFAULT_SEED,
              band_hz: tuple[float, float] | None = None, start: float | None = None,
              params: Mapping[str, float] | None = None, split: str = "random",
-             select: str = DEFAULT_SELECT, stop: float | None = None) -> Identification:
+             select: str = DEFAULT_SELECT, stop: float | None = None,
+             balance: bool = False) -> Identification:
     """Identify the nonlinear modal equation of the appropriated mode of one or several records.
 
     Several records (e.g. the same mode at several levels) are fitted jointly: one equation, the
@@ -257,6 +272,9 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
     select : {"equation", "simulation"}
         The score the tolerance rule chooses the model size by: the equation error, or the
         windowed simulation error of each size's best model (:data:`DEFAULT_SELECT`).
+    balance : bool
+        Weigh every record the same (its rows divided by the RMS of its target), instead of by
+        its force level: levels of very different amplitude then each constrain the model.
     """
     records = _consistent(_as_tuple(records))
     for name in add:
@@ -264,9 +282,9 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
     band = band_hz or integration_band(records[0])
     states = tuple(modal_states(r, band, start, stop) for r in records)
     modes = _retained(modes, states, records[0])
-    terms = candidate_terms(records, states, library, add, modes, seed, params, split)
+    terms = candidate_terms(records, states, library, add, modes, seed, params, split, balance)
     problems = [regression_problem(r, s, terms, seed, split) for r, s in zip(records, states)]
-    problem = problems[0] if len(problems) == 1 else RegressionProblem.stacked(problems)
+    problem = stack(problems, balance)
     check_library(problem)
     data = joined_data([shooting_data(r, s, p) for r, s, p in zip(records, states, problems)])
     result = search_structure(problem, data, select)

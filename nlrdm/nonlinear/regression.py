@@ -137,6 +137,13 @@ class RegressionProblem:
         """Number of candidate columns."""
         return len(self.names)
 
+    def scaled(self, factor: float) -> RegressionProblem:
+        """Every row multiplied by ``factor`` (> 0): the same equation, weighted in a stack."""
+        if not factor > 0.0:
+            raise OptionError(f"row weight {factor} must be > 0")
+        return RegressionProblem(self.theta * factor, self.y * factor, self.forced * factor,
+                                 self.names, self.forced_names, self.train, self.valid)
+
     @classmethod
     def stacked(cls, problems: Sequence[RegressionProblem]) -> RegressionProblem:
         """Several records' problems of one equation as one: rows record after record.

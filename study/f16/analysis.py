@@ -29,6 +29,7 @@ from study.f16.torsion import (
     Rung,
     TorsionData,
     held_out_ladder,
+    linear_equation,
     score_simulation,
     selection_equation,
     test_nmse,
@@ -47,6 +48,7 @@ class F16Result:
     levels: list[dict]
     data: TorsionData
     filters: tuple[ModalFilter, ...]
+    coordinate_fit: dict
     ends: dict
     rungs: list[Rung]
     scores: dict[str, dict[int, LevelScore]]
@@ -63,7 +65,10 @@ class F16Result:
                 "terms": dict(last.equation.terms), "c": last.equation.c, "k": last.equation.k,
                 "effects": list(last.equation.effects),
                 "estimation_levels": list(ESTIMATION_LEVELS),
-                "coordinate": self.filters[0].to_dict(), "end_leakage": self.ends,
+                "coordinate": self.filters[0].to_dict(),
+                "coordinates": [{**f.to_dict(), "nmse_linear": self.coordinate_fit[f.kept]}
+                                for f in self.filters],
+                "end_leakage": self.ends,
                 "window_s": {str(k): list(v) for k, v in self.data.window_s.items()},
                 "rate_hz": {"identification": 1.0 / self.data.physical[TEST_LEVELS[0]].dt,
                             "scores": next(iter(self.scores["linear"].values())).rate_hz},
@@ -103,7 +108,7 @@ def analyse(folder: str | Path) -> F16Result:
     model = estimate_modal_model([full[ESTIMATION_LEVELS[0]]])
     basis = ModalBasis(model.freq_hz, model.zeta, model.modal_mass, model.shapes,
                        model.shapes_at_shakers[0])
-    data, filters, ends = torsion_data(full, basis)
+    data, filters, ends, fit = torsion_data(full, basis)
     rungs, last = held_out_ladder(data)
     scores = {"linear": {lv: score_simulation(data, "linear", None, lv) for lv in TEST_LEVELS}}
     nmse = {}
@@ -119,28 +124,42 @@ def analyse(folder: str | Path) -> F16Result:
     scores["sysidentpy_narx"] = {s.level: s for s in narx if s.method == "narx"}
     scores["sysidentpy_arx"] = {s.level: s for s in narx if s.method == "arx"}
     return F16Result(modal=_modal_json(model), levels=track_levels(folder), data=data,
-                     filters=filters, ends=ends, rungs=rungs, scores=scores, nmse=nmse,
+                     filters=filters, coordinate_fit=fit, ends=ends, rungs=rungs, scores=scores, nmse=nmse,
                      physics=physics(data, rungs[-1]))
 
 
 def torsion_data(full: Mapping[int, object], basis: ModalBasis):
-    """Decimated levels, windows, the least-leaking torsion coordinate, and the end check."""
+    """Decimated levels, windows, the torsion coordinate, its leakage and the end check.
+
+    Every kept set's leakage is measured; the coordinate used is the one whose linear Eq. 10
+    fits the estimation levels best (validation NMSE): with three nearly collinear shapes, a
+    larger pseudo-inverse removes the left-out modes' share but amplifies shape error and noise
+    (its ``noise_gain``), which the linear model's leakage does not see and the data do.
+    """
     physical = {level: decimate(record, DECIMATION) for level, record in full.items()}
     windows = {level: passage_window(record, PASSAGE_HZ) for level, record in physical.items()}
     mode = torsion_mode(basis)
     first = physical[ESTIMATION_LEVELS[0]]
     linear = simulate_sensors(basis, first.force, first.dt)
-    filters = choose_filter(basis, linear, first.dt, mode, BAND_HZ,
-                            _mask(first.t, windows[ESTIMATION_LEVELS[0]]))
-    kept = filters[0].kept
+    measured = choose_filter(basis, linear, first.dt, mode, BAND_HZ,
+                             _mask(first.t, windows[ESTIMATION_LEVELS[0]]))
+    candidates = {f.kept: _with_coordinate(physical, windows, basis, mode, f.kept) for f in measured}
+    fit = {kept: linear_equation(d).validation["nmse_equation"] for kept, d in candidates.items()}
+    filters = tuple(sorted(measured, key=lambda f: fit[f.kept]))
+    data = candidates[filters[0].kept]
+    ends = {str(level): end_leakage(data.estimation[level], BAND_HZ,
+                                    _mask(data.estimation[level].t, windows[level])).to_dict()
+            for level in ESTIMATION_LEVELS}
+    return data, filters, ends, fit
+
+
+def _with_coordinate(physical, windows, basis: ModalBasis, mode: int,
+                     kept: tuple[int, ...]) -> TorsionData:
     modal = {level: torsion_record(physical[level], basis, kept, mode) for level in physical}
-    ends = {str(level): end_leakage(modal[level], BAND_HZ, _mask(modal[level].t, windows[level]))
-            .to_dict() for level in ESTIMATION_LEVELS}
-    data = TorsionData(mode=mode, basis=basis,
+    return TorsionData(mode=mode, basis=basis,
                        estimation={lv: modal[lv] for lv in ESTIMATION_LEVELS},
                        test={lv: modal[lv] for lv in TEST_LEVELS}, physical=physical,
                        window_s=windows, band_hz=BAND_HZ)
-    return data, filters, ends
 
 
 def _mask(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:

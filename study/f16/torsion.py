@@ -41,6 +41,10 @@ LADDER_EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping",
                   "coulomb_friction", "freeplay", "jenkins_joint", "iwan_joint",
                   "clearance_positive", "clearance_negative")
 """Catalog effects the ladder may add (those of the catalog present in this version)."""
+BALANCE = True
+"""Every estimation level weighs the same in the joint least squares (rows divided by the RMS of
+its target): unweighted, level 7 dominates and the fit is a high-amplitude one that the lower
+test levels cannot use."""
 MIN_GAIN = 0.05
 """A rung is added only if it lowers the estimation-level validation NMSE by this fraction."""
 
@@ -83,7 +87,7 @@ def linear_equation(data: TorsionData, seed: int = DEFAULT_SEED) -> ModalEquatio
     The ladder's first rung: the best linear model of the same rows of Eq. 10.
     """
     records, states = _estimation_states(data)
-    problem = joint_problem(records, states, [], seed)
+    problem = joint_problem(records, states, [], seed, balance=BALANCE)
     selection = Selection.refit(problem, "linear", (), 0.0)
     return _equation(data, selection, ())
 
@@ -94,7 +98,7 @@ def identify_torsion(data: TorsionData, effects: Sequence[str],
     records = list(data.estimation.values())
     start, stop = _common_window(data)
     return identify(records, library="linear", add=list(effects), modes=(data.mode,), seed=seed,
-                    band_hz=data.band_hz, start=start, stop=stop)
+                    band_hz=data.band_hz, start=start, stop=stop, balance=BALANCE)
 
 
 def _common_window(data: TorsionData) -> tuple[float, float]:

@@ -1,0 +1,57 @@
+"""The report's section "Real data: the F-16 ground vibration test" (figures into the report folder)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from nlrdm.errors import RecordError
+from study.f16.analysis import analyse
+from study.f16.data import DATA_ENV, find_data
+from study.f16.summary import equation_text, figures, format_result
+
+TITLE = "## Real data: the F-16 ground vibration test"
+
+
+def section(out_dir: Path, data: str | os.PathLike | None = None) -> tuple[str, dict | None]:
+    """Markdown of the F-16 section and its JSON numbers (None when the files are absent)."""
+    try:
+        folder = find_data(data)
+    except RecordError as missing:
+        return "\n".join([TITLE, "", f"Not run: {missing}. The files are the public benchmark's "
+                          "(Noël and Schoukens 2017, nonlinearbenchmark.org); pass `--data DIR` or "
+                          f"set `{DATA_ENV}`.", ""]), None
+    result = analyse(folder)
+    drawn = figures(result, Path(out_dir))
+    payload = result.to_dict()
+    coordinate = payload["torsion"]["coordinate"]
+    text = [TITLE, "",
+            "One shaker under the right wing, three accelerometers, sine sweeps 15 → 2 Hz at seven "
+            "force levels. NL-RDM identifies the wing-torsion mode's equation on sweep levels 3, 5, 7 "
+            "jointly (one random half split per level, every level weighted the same) and is tested "
+            "on levels 2, 4, 6, which choose nothing. Records are decimated 400 → 100 Hz (the "
+            "torsion at 7.3 Hz and its third harmonic lie far below 50 Hz); every simulation is "
+            "scored at 50 Hz, the rate of the sysidentpy NARX peer.", "",
+            f"**Torsion coordinate.** No appropriation is possible, and the three shapes are nearly "
+            f"collinear. The coordinate is a band-limited modal filter: the pseudo-inverse of modes "
+            f"{coordinate['kept']} of the level-3 linear modal model, then the filter G of the "
+            f"frequency-domain integration, {coordinate['band_hz']} Hz, on every side of Eq. 10. "
+            f"What the left-out modes put into it was measured through G over the fit window on "
+            f"the linear model's response to the measured force: "
+            + ", ".join(f"mode {m} {100 * v:.1f} %" for m, v in coordinate["leakage"].items())
+            + f", {100 * coordinate['total']:.1f} % together; the sensor-noise gain of that row is "
+            f"{coordinate['noise_gain']:.1f}. Among all kept sets this one fits the linear Eq. 10 "
+            "of the estimation levels best: larger pseudo-inverses remove more of the left-out "
+            "modes but amplify shape error and noise through nearly collinear shapes (table "
+            "`coordinates` in the JSON).", "",
+            "**The sweep does not decay.** The fit window is the force's passage through "
+            "6.4-7.9 Hz (instantaneous frequency of the force), about 30 s in the middle of the "
+            "record; the whole record is integrated. Tapering the ends or zero-padding changes the "
+            "window's displacement by "
+            + ", ".join(f"{v['tapered']:.1e} / {v['padded']:.1e} (level {k})"
+                        for k, v in payload["torsion"]["end_leakage"].items())
+            + " relative RMS: nothing leaks from the cut ends.", "",
+            f"**Identified torsion equation** (N, m): `{equation_text(result)}`.", "",
+            "```", format_result(result), "```", "",
+            "Figures: " + ", ".join(f"![{p.stem}]({p.name})" for p in drawn), ""]
+    return "\n".join(text), payload
