@@ -155,3 +155,15 @@ def test_split_and_select_are_saved_with_the_model_and_read_back():
     assert (Settings.from_dict(old).split, Settings.from_dict(old).select) == ("random", "equation")
     with pytest.raises(RecordError, match="'split'"):
         Settings.from_dict({**data, "split": "halves"})
+
+
+def test_balanced_levels_weigh_each_record_the_same_and_keep_the_exact_equation():
+    """Noise-free states: balancing the levels' rows changes the weights, not the exact answer;
+    the stacked target of each level then has unit RMS."""
+    low, high = _record(amplitude=0.7), _record(amplitude=2.0)
+    found = identify([low, high], modes=(1, 2), balance=True)
+    np.testing.assert_allclose(found.equation.terms["p1^3"], 3.4e8, rtol=1e-6)
+    sizes = [f.problem.y.size for f in found.fits]
+    first, second = found.problem.y[:sizes[0]], found.problem.y[sizes[0]:]
+    np.testing.assert_allclose([np.sqrt(np.mean(first**2)), np.sqrt(np.mean(second**2))], 1.0,
+                               rtol=1e-12)
