@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import numpy as np
 
 from study.f16.analysis import F16Result
 from study.f16.data import TEST_LEVELS
@@ -54,16 +55,17 @@ def response_figure(result: F16Result, path: Path, level: int = TEST_LEVELS[1]) 
     linear = simulate_sensors(data.basis, record.force, record.dt).accel
     nonlinear = simulate_sensors(data.basis, record.force, record.dt, result.rungs[-1].equation).accel
     fig, axes = plt.subplots(2, 1, figsize=(9, 6))
-    window = data.window_s[level]
-    for ax, span in zip(axes, ((record.t[0], record.t[-1]), window)):
+    passage = (record.t >= data.window_s[level][0]) & (record.t <= data.window_s[level][1])
+    peak = record.t[passage][np.argmax(np.abs(record.accel[passage, 1]))]
+    for ax, span in zip(axes, ((record.t[0], record.t[-1]), (peak - 2.0, peak + 2.0))):
         keep = (record.t >= span[0]) & (record.t <= span[1])
-        ax.plot(record.t[keep], record.accel[keep, 1], "k", lw=0.6, label="measured")
-        ax.plot(record.t[keep], linear[keep, 1], "C0", lw=0.6, label="linear modal model")
-        ax.plot(record.t[keep], nonlinear[keep, 1], "C3", lw=0.6, label="NL-RDM torsion")
+        ax.plot(record.t[keep], linear[keep, 1], "C0", lw=0.7, alpha=0.8, label="linear modal model")
+        ax.plot(record.t[keep], nonlinear[keep, 1], "C3", lw=0.7, alpha=0.8, label="NL-RDM torsion")
+        ax.plot(record.t[keep], record.accel[keep, 1], "k", lw=0.5, label="measured")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("sensor 2 (m/s²)")
     axes[0].set_title(f"F-16 sweep level {level} (held out): sensor 2, simulated from the force")
-    axes[1].set_title("zoom: the passage through the torsion resonance")
+    axes[1].set_title("zoom: 4 s around the measured peak of the torsion passage")
     axes[0].legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -74,15 +76,19 @@ def response_figure(result: F16Result, path: Path, level: int = TEST_LEVELS[1]) 
 def ladder_figure(result: F16Result, path: Path) -> Path:
     """The ladder's equation NMSE and sensor-2 relative e_RMS on each held-out level."""
     rungs = result.rungs
-    names = [r.added or "linear" for r in rungs]
+    names = ["linear (c, k)"] + [f"+ {r.added}" for r in rungs[1:]]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
-    for level in TEST_LEVELS:
+    for j, level in enumerate(TEST_LEVELS):
         axes[0].plot(names, [r.nmse_test[level] for r in rungs], "o-", label=f"level {level}")
         axes[1].plot(names, [100 * r.e_rms_test[level].e_rms_relative[1] for r in rungs], "o-",
                      label=f"level {level}")
+        axes[1].axhline(100 * result.scores["linear"][level].e_rms_relative[1], color=f"C{j}",
+                        ls="--", lw=0.8)
     axes[0].set_ylabel("equation NMSE on the test level (%)")
     axes[1].set_ylabel("sensor 2 simulation e_RMS (% of RMS)")
+    axes[1].set_title("dashed: linear modal model (level 3)", fontsize=9)
     for ax in axes:
+        ax.tick_params(axis="x", labelrotation=20, labelsize=8)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("diagnosis ladder, scored on held-out levels 2, 4, 6")
