@@ -54,6 +54,7 @@ class F16Result:
     scores: dict[str, dict[int, LevelScore]]
     nmse: dict[str, dict[int, float]]
     physics: list[dict]
+    failed: dict[str, str]
 
     def to_dict(self) -> dict:
         """The DESIGN.md JSON of ``python -m study f16 --json``."""
@@ -72,7 +73,8 @@ class F16Result:
                 "window_s": {str(k): list(v) for k, v in self.data.window_s.items()},
                 "rate_hz": {"identification": 1.0 / self.data.physical[TEST_LEVELS[0]].dt,
                             "scores": next(iter(self.scores["linear"].values())).rate_hz},
-                "test": [self._test_row(level) for level in TEST_LEVELS]},
+                "test": [self._test_row(level) for level in TEST_LEVELS],
+                "failed_methods": self.failed},
             "diagnosis": {"rungs": [self._rung_row(r) for r in self.rungs],
                           "physics": self.physics, "unexplained": self.unexplained()}}
 
@@ -112,9 +114,10 @@ def analyse(folder: str | Path) -> F16Result:
     rungs, last = held_out_ladder(data)
     scores = {"linear": {lv: score_simulation(data, "linear", None, lv) for lv in TEST_LEVELS}}
     nmse = {}
-    methods = {"nlrdm": rungs[-1].equation}
+    methods, failed = {"nlrdm": rungs[-1].equation}, {}
     if last is not None:
-        methods.update(_baselines(data, last))
+        baselines, failed = _baselines(data, last)
+        methods.update(baselines)
     for name, equation in methods.items():
         scores[name] = {lv: score_simulation(data, name, equation, lv) for lv in TEST_LEVELS}
         nmse[name] = {lv: test_nmse(data, equation, lv) for lv in TEST_LEVELS}
@@ -125,7 +128,7 @@ def analyse(folder: str | Path) -> F16Result:
     scores["sysidentpy_arx"] = {s.level: s for s in narx if s.method == "arx"}
     return F16Result(modal=_modal_json(model), levels=track_levels(folder), data=data,
                      filters=filters, coordinate_fit=fit, ends=ends, rungs=rungs, scores=scores, nmse=nmse,
-                     physics=physics(data, rungs[-1]))
+                     physics=physics(data, rungs[-1]), failed=failed)
 
 
 def torsion_data(full: Mapping[int, object], basis: ModalBasis):
@@ -167,16 +170,17 @@ def _mask(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
 
 
 def _baselines(data: TorsionData, last) -> dict:
-    """Every selection method of ``baselines.METHODS`` on the last rung's joint problem."""
-    equations = {}
+    """Every selection method of ``baselines.METHODS`` on the last rung's joint problem; a
+    method that fails is reported by its error, not dropped."""
+    equations, failed = {}, {}
     for name, select in METHODS.items():
         if name == "exhaustive":
             continue  # the exhaustive search is NL-RDM's own, already in as "nlrdm"
         try:
             equations[name] = selection_equation(data, select(last.problem))
-        except IdentificationError:
-            continue
-    return equations
+        except IdentificationError as error:
+            failed[name] = str(error)
+    return equations, failed
 
 
 def physics(data: TorsionData, rung: Rung) -> list[dict]:
