@@ -18,7 +18,7 @@ from baselines import METHODS
 from nlrdm.errors import IdentificationError
 from nlrdm.nonlinear.states import modal_states
 from study.f16.coordinate import ModalFilter, choose_filter, end_leakage, passage_window, torsion_record
-from study.f16.data import ESTIMATION_LEVELS, TEST_LEVELS, decimate, load_level
+from study.f16.data import ESTIMATION_LEVELS, LEVELS, TEST_LEVELS, decimate, load_level
 from study.f16.evaluation import LevelScore
 from study.f16.linearisation import equivalent_linear
 from study.f16.narx import NarxSettings, compare
@@ -195,21 +195,18 @@ def physics(data: TorsionData, rung: Rung) -> list[dict]:
 
 
 def track_levels(folder: str | Path) -> list[dict]:
-    """Each level's linear modes (sweep and multisine), from the linear stage."""
-    from nlrdm.linear.modal import estimate_modal_model
+    """Each level's linear modes (sweep and multisine), tracked by the linear stage
+    (:func:`nlrdm.linear.tracking.track_records`); a mode not found at a level is left out."""
+    from nlrdm.linear.tracking import track_records
 
     rows = []
     for excitation in ("sweep", "multisine"):
-        for level in range(1, 8):
-            record = load_level(folder, excitation, level)
-            try:
-                model = estimate_modal_model([record])
-            except IdentificationError:
-                continue
-            rows.append({"excitation": excitation, "level": level,
-                         "force_n": float(np.percentile(np.abs(record.force), 99.5)),
+        tracks = track_records([load_level(folder, excitation, level) for level in LEVELS])
+        for i, force in enumerate(tracks.level):  # ascending force: level i + 1
+            found = np.isfinite(tracks.freq_hz[:, i])
+            rows.append({"excitation": excitation, "level": i + 1, "force_n": float(force),
                          "modes": [{"frequency_hz": float(f), "damping_ratio": float(z)}
-                                   for f, z in zip(model.freq_hz, model.zeta)]})
+                                   for f, z in zip(tracks.freq_hz[found, i], tracks.zeta[found, i])]})
     return rows
 
 
