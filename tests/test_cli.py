@@ -163,3 +163,16 @@ def test_same_command_and_seed_give_the_same_bits_in_separate_processes(modal_re
     assert '"seconds"' in text
     other, _ = _run_identify(modal_record, 8)
     assert other["validation"] != first["validation"]
+
+
+def test_identify_window_fits_only_the_given_times_and_saves_them(modal_record, capsys):
+    record = read_record(modal_record)
+    t0, t1 = float(record.t[record.t.size // 8]), float(record.t[record.t.size // 2])
+    assert main(["identify", str(modal_record), "--modes", "1,2", "--window", str(t0), str(t1),
+                 "--json"]) == 0
+    captured = capsys.readouterr()
+    printed = json.loads(captured.out)
+    assert (printed["start"], printed["stop"]) == (t0, t1)
+    inside = np.count_nonzero((record.t >= t0) & (record.t <= t1))
+    assert printed["records"][0]["samples"] == inside
+    assert "has not decayed" not in captured.err
