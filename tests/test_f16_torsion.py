@@ -146,3 +146,10 @@ def test_real_sweep_cut_ends_leak_nothing_into_the_torsion_window(level3):
     window = (level3.t >= start) & (level3.t <= stop)
     ends = end_leakage(modal, (6.3, 8.3), window)
     assert ends.tapered < 1e-6 and ends.padded < 1e-6
+
+
+def test_report_section_without_the_files_says_where_to_get_them(tmp_path):
+    from study.f16.report import TITLE, section
+
+    text, numbers = section(tmp_path, data=tmp_path / "absent")
+    assert text.startswith(TITLE) and "nonlinearbenchmark.org" in text and numbers is None
