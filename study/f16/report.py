@@ -53,5 +53,25 @@ def section(out_dir: Path, data: str | os.PathLike | None = None) -> tuple[str, 
             + " relative RMS: nothing leaks from the cut ends.", "",
             f"**Identified torsion equation** (N, m): `{equation_text(result)}`.", "",
             "```", format_result(result), "```", "",
+            _physics_text(payload), "",
             "Figures: " + ", ".join(f"![{p.stem}]({p.name})" for p in drawn), ""]
     return "\n".join(text), payload
+
+
+def _physics_text(payload: dict) -> str:
+    """The equation's equivalent torsion at each test amplitude against the sweep's tracking."""
+    tracked = {row["level"]: min(row["modes"], key=lambda m: abs(m["frequency_hz"] - 7.3))
+               for row in payload["levels"] if row["excitation"] == "sweep" and row["modes"]}
+    rows = [f"level {p['level']}: X = {1e3 * p['amplitude']:.2f} mm, model {p['frequency_hz']:.3f} Hz "
+            f"/ {100 * p['damping_ratio']:.2f} %, sweep tracking {tracked[p['level']]['frequency_hz']:.3f}"
+            f" Hz / {100 * tracked[p['level']]['damping_ratio']:.2f} %"
+            for p in payload["diagnosis"]["physics"] if p["level"] in tracked]
+    return ("**What the coefficients mean.** Each term's describing function at the torsion's peak "
+            "modal amplitude X in the test passage gives the equivalent linear mode (the JSON "
+            "`diagnosis.physics` has each term's equivalent stiffness and damping): "
+            + "; ".join(rows) + ". A `slip` term is a Jenkins element (a joint spring that sticks "
+            "below its slip displacement and slides beyond it): it softens the mode and adds "
+            "damping as X grows past its slip displacement; a negative one has no physical "
+            "Jenkins reading and acts as a fitting correction. The sweep's tracking is not a "
+            "steady-state quantity (the sweep crosses the resonance in less than one time "
+            "constant), so the comparison is of trends.")
