@@ -24,14 +24,17 @@ from study.f16.linearisation import equivalent_linear
 from study.f16.narx import NarxSettings, compare
 from study.f16.sensors import ModalBasis, simulate_sensors
 from study.f16.torsion import (
+    ANCHOR_LEVEL,
     BAND_HZ,
     PASSAGE_HZ,
     Rung,
     TorsionData,
+    anchored_rung,
     held_out_ladder,
     linear_equation,
     score_simulation,
     selection_equation,
+    small_amplitude_stiffness,
     test_nmse,
     torsion_mode,
 )
@@ -55,6 +58,7 @@ class F16Result:
     nmse: dict[str, dict[int, float]]
     physics: list[dict]
     failed: dict[str, str]
+    anchor: dict
 
     def to_dict(self) -> dict:
         """The DESIGN.md JSON of ``python -m study f16 --json``."""
@@ -74,6 +78,7 @@ class F16Result:
                 "rate_hz": {"identification": 1.0 / self.data.physical[TEST_LEVELS[0]].dt,
                             "scores": next(iter(self.scores["linear"].values())).rate_hz},
                 "test": [self._test_row(level) for level in TEST_LEVELS],
+                "anchor": self.anchor,
                 "failed_methods": self.failed},
             "diagnosis": {"rungs": [self._rung_row(r) for r in self.rungs],
                           "physics": self.physics, "unexplained": self.unexplained()}}
@@ -112,6 +117,10 @@ def analyse(folder: str | Path) -> F16Result:
                        model.shapes_at_shakers[0])
     data, filters, ends, fit = torsion_data(full, basis)
     rungs, last = held_out_ladder(data)
+    anchor = _anchor(folder, data)
+    rung = anchored_rung(data, last, anchor["k0"]) if last is not None else None
+    if rung is not None:
+        rungs.append(rung)
     scores = {"linear": {lv: score_simulation(data, "linear", None, lv) for lv in TEST_LEVELS}}
     nmse = {}
     methods, failed = {"nlrdm": rungs[-1].equation}, {}
@@ -128,7 +137,19 @@ def analyse(folder: str | Path) -> F16Result:
     scores["sysidentpy_arx"] = {s.level: s for s in narx if s.method == "arx"}
     return F16Result(modal=_modal_json(model), levels=track_levels(folder), data=data,
                      filters=filters, coordinate_fit=fit, ends=ends, rungs=rungs, scores=scores, nmse=nmse,
-                     physics=physics(data, rungs[-1]), failed=failed)
+                     physics=physics(data, rungs[-1]), failed=failed, anchor=anchor)
+
+
+def _anchor(folder: str | Path, data: TorsionData) -> dict:
+    """The small-amplitude torsion: level 1's linear modal model (near-linear, not a test level),
+    its mode nearest the torsion's frequency."""
+    from nlrdm.linear.modal import estimate_modal_model
+
+    model = estimate_modal_model([load_level(folder, "sweep", ANCHOR_LEVEL)])
+    j = int(np.argmin(np.abs(model.freq_hz - data.basis.freq_hz[data.mode - 1])))
+    freq = float(model.freq_hz[j])
+    return {"level": ANCHOR_LEVEL, "frequency_hz": freq, "damping_ratio": float(model.zeta[j]),
+            "k0": small_amplitude_stiffness(data, freq)}
 
 
 def torsion_data(full: Mapping[int, object], basis: ModalBasis):

@@ -22,8 +22,10 @@ from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import DEFAULT_SEED, Settings
 from nlrdm.model.terms import parse_term
 from nlrdm.nonlinear.identify import Identification, identify, joint_problem, regression_problem
-from nlrdm.nonlinear.library import EFFECTS, effect, effect_of
-from nlrdm.nonlinear.regression import Selection
+from nlrdm.nonlinear.library import EFFECTS, effect, effects_of
+from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.exhaustive import exhaustive_search
+from nlrdm.nonlinear.selection.rules import choose_size
 from nlrdm.nonlinear.states import modal_states
 from nlrdm.records import ModalRecord, PhysicalRecord
 from study.f16.data import decimate
@@ -47,6 +49,13 @@ its target): unweighted, level 7 dominates and the fit is a high-amplitude one t
 test levels cannot use."""
 MIN_GAIN = 0.05
 """A rung is added only if it lowers the estimation-level validation NMSE by this fraction."""
+SPLIT = "blocks"
+"""Contiguous validation blocks per estimation level: a random half split of a sweep validates
+each row on its neighbours, which the model was trained on, so extra terms are barely penalised
+(with it the ladder kept a clearance on top of the Iwan joint, which the test levels refused)."""
+ANCHOR_LEVEL = 1
+"""The near-linear level whose linear modal model gives the stuck-joint (small-amplitude) stiffness;
+not a test level."""
 
 
 @dataclass(frozen=True)
@@ -87,7 +96,7 @@ def linear_equation(data: TorsionData, seed: int = DEFAULT_SEED) -> ModalEquatio
     The ladder's first rung: the best linear model of the same rows of Eq. 10.
     """
     records, states = _estimation_states(data)
-    problem = joint_problem(records, states, [], seed, balance=BALANCE)
+    problem = joint_problem(records, states, [], seed, SPLIT, balance=BALANCE)
     selection = Selection.refit(problem, "linear", (), 0.0)
     return _equation(data, selection, ())
 
@@ -98,7 +107,7 @@ def identify_torsion(data: TorsionData, effects: Sequence[str],
     records = list(data.estimation.values())
     start, stop = _common_window(data)
     return identify(records, library="linear", add=list(effects), modes=(data.mode,), seed=seed,
-                    band_hz=data.band_hz, start=start, stop=stop, balance=BALANCE)
+                    band_hz=data.band_hz, start=start, stop=stop, balance=BALANCE, split=SPLIT)
 
 
 def _common_window(data: TorsionData) -> tuple[float, float]:
@@ -124,7 +133,7 @@ def _equation(data: TorsionData, selection: Selection, effects: tuple[str, ...])
 
 def selection_equation(data: TorsionData, selection: Selection) -> ModalEquation:
     """The torsion equation a selection method chose (its effects named from its terms)."""
-    effects = tuple(dict.fromkeys(effect_of(parse_term(t), data.mode) for t in selection.terms))
+    effects = effects_of([parse_term(t) for t in selection.terms], data.mode)
     return _equation(data, selection, effects)
 
 
@@ -235,3 +244,58 @@ def held_out_ladder(data: TorsionData, max_rungs: int = 4,
 def _candidates(added: Sequence[str]) -> list[str]:
     return [name for name in LADDER_EFFECTS
             if name in EFFECTS and name not in added and effect(name).identifiable]
+
+
+def small_amplitude_stiffness(data: TorsionData, freq_hz: float) -> float:
+    """``k0 = m (2 pi f)^2`` (N/m): the torsion's stiffness at a near-linear level's frequency,
+    with the modal mass of the torsion coordinate (a frequency does not depend on the shapes'
+    normalisation, a modal mass does)."""
+    return float(data.basis.mass[data.mode - 1] * (2 * np.pi * freq_hz) ** 2)
+
+
+def anchored_selection(problem: RegressionProblem, k0: float) -> Selection | None:
+    """The structure search on `problem` with the small-amplitude stiffness held at `k0`.
+
+    From rest a Jenkins element is stuck, ``slip(p, d) = p``: at vanishing amplitude the modal
+    stiffness is ``k + sum A_slip``. Writing ``k = k0 - sum A_slip`` moves ``k0 p`` to the target
+    and turns each slip column into ``slip(p, d) - p`` (the stiffness a slipping element loses);
+    ``c`` stays free. A slip coefficient is a joint stiffness, so a size whose best subset has a
+    negative one is refused (no physical Iwan reading) before the tolerance rule picks the size.
+
+    Returns
+    -------
+    Selection or None
+        Coefficients of the original columns (``k`` recovered), scored on the original problem;
+        None if no size has nonnegative slip coefficients.
+    """
+    p = problem.forced[:, problem.forced_names.index("k")]
+    v = problem.forced[:, problem.forced_names.index("c")]
+    slip = np.array([any(f.kind == "slip" for f in parse_term(n).factors) for n in problem.names])
+    theta = problem.theta - np.outer(p, slip)
+    anchored = RegressionProblem(theta, problem.y - k0 * p, v[:, None], problem.names, ("c",),
+                                 problem.train, problem.valid)
+    front = exhaustive_search(anchored).best_per_size
+    fits = [anchored.fit(b.columns) for b in front]
+    physical = [not np.any(a[1:][slip[list(b.columns)]] < 0) for a, b in zip(fits, front)]
+    if not any(physical):
+        return None
+    chosen = choose_size(np.array([b.nmse if ok else np.inf for b, ok in zip(front, physical)]))
+    best, a = front[chosen], fits[chosen]
+    k = k0 - float(np.sum(a[1:][slip[list(best.columns)]]))
+    return Selection.from_coefficients(problem, "exhaustive_anchored", best.columns,
+                                       np.array([a[0], k, *a[1:]]), 0.0,
+                                       {"k0": k0, "rule": "tolerance, nonnegative slip"})
+
+
+def anchored_rung(data: TorsionData, last: Identification, k0: float) -> Rung | None:
+    """The last rung's library re-searched with the stuck-joint stiffness held at `k0`
+    (:func:`anchored_selection`): the model then tends to the near-linear level's torsion as the
+    amplitude vanishes, instead of to ``k + sum A_slip``. None if the last rung has no slip term
+    (nothing to anchor) or every size has a negative joint stiffness."""
+    if not any(f.kind == "slip" for n in last.problem.names for f in parse_term(n).factors):
+        return None
+    selection = anchored_selection(last.problem, k0)
+    if selection is None:
+        return None
+    equation = selection_equation(data, selection)
+    return _rung(data, "small_amplitude_anchor", equation)
