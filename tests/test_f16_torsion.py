@@ -13,13 +13,17 @@ import scipy.signal
 from nlrdm.errors import OptionError, RecordError
 from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import Settings
+from nlrdm.model.terms import evaluate, parse_term
 from nlrdm.nonlinear.identify import identify
+from nlrdm.nonlinear.regression import RegressionProblem, split_samples
+from nlrdm.nonlinear.selection.exhaustive import exhaustive_search
 from nlrdm.nonlinear.transform import modal_accelerations, response_window, transform_leakage
 from nlrdm.records import PhysicalRecord
 from study.f16.coordinate import end_leakage, measure_filter, passage_window, torsion_record
 from study.f16.data import decimate, find_data, load_level
 from study.f16.linearisation import equivalent_linear
 from study.f16.sensors import ModalBasis, simulate_sensors
+from study.f16.torsion import anchored_selection
 
 SHAPES = np.array([[0.7, 0.5, 0.3], [1.0, 1.0, -0.6], [0.9, -0.8, 1.0]])
 """Three modes at three sensors (sensor 1 at the shaker)."""
@@ -92,6 +96,42 @@ def test_passage_window_matches_the_linear_chirp_times():
     rate = (4.0 - 10.0) / 120.0  # Hz/s
     assert start == pytest.approx((8.0 - 10.0) / rate, abs=0.05)
     assert stop == pytest.approx((6.0 - 10.0) / rate, abs=0.05)
+
+
+def _joint_problem(joint: dict[str, float], c: float = 30.0, k: float = 2.6e5) -> RegressionProblem:
+    """Eq. 10 of a Jenkins-element joint on a growing 7 Hz oscillation (0 -> 2 mm), noise-free."""
+    t = np.arange(0.0, 20.0, 0.01)
+    amplitude, phase = 1e-4 * t, 2 * np.pi * 7.0 * t
+    p = (amplitude * np.sin(phase))[:, None]
+    v = (1e-4 * np.sin(phase) + amplitude * 2 * np.pi * 7.0 * np.cos(phase))[:, None]
+    names = ("slip(p1,0.0015)", "slip(p1,0.0005)", "slip(p1,0.0001)")
+    theta = evaluate([parse_term(n) for n in names], p, v)
+    y = c * v[:, 0] + k * p[:, 0] + theta @ np.array([joint.get(n, 0.0) for n in names])
+    train, valid = split_samples(t.size, 0, "blocks")
+    return RegressionProblem(theta, y, np.column_stack([v[:, 0], p[:, 0]]), names, ("c", "k"),
+                             train, valid)
+
+
+def test_anchored_search_recovers_the_joint_and_keeps_the_stuck_stiffness():
+    joint = {"slip(p1,0.0015)": 4.0e4, "slip(p1,0.0005)": 1.5e4}
+    k0 = 2.6e5 + sum(joint.values())  # stiffness with every slider stuck
+    found = anchored_selection(_joint_problem(joint), k0)
+    assert set(found.terms) == set(joint)
+    for name, value in joint.items():
+        assert found.coefficients[name] == pytest.approx(value, rel=1e-6)
+    assert found.forced["k"] == pytest.approx(2.6e5, rel=1e-6)
+    assert found.forced["c"] == pytest.approx(30.0, rel=1e-6)
+    assert found.forced["k"] + sum(found.coefficients.values()) == pytest.approx(k0, rel=1e-12)
+
+
+def test_anchored_search_refuses_a_negative_joint_stiffness():
+    joint = {"slip(p1,0.0015)": 4.0e4, "slip(p1,0.0005)": -1.5e4}  # no physical Iwan reading
+    problem = _joint_problem(joint)
+    free = exhaustive_search(problem).selection  # unconstrained, the search takes the truth
+    assert free.coefficients["slip(p1,0.0005)"] < 0.0
+    found = anchored_selection(problem, 2.6e5 + sum(joint.values()))
+    assert "slip(p1,0.0005)" not in found.terms
+    assert all(value >= 0.0 for value in found.coefficients.values())
 
 
 @pytest.fixture(scope="module")
