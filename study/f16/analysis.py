@@ -68,6 +68,7 @@ class F16Result:
             "torsion": {
                 "mode": self.data.mode, "frequency_hz": float(self.data.basis.freq_hz[self.data.mode - 1]),
                 "terms": dict(last.equation.terms), "c": last.equation.c, "k": last.equation.k,
+                "mass": last.equation.mass,
                 "effects": list(last.equation.effects),
                 "estimation_levels": list(ESTIMATION_LEVELS),
                 "coordinate": self.filters[0].to_dict(),

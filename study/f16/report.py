@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 from nlrdm.errors import RecordError
 from study.f16.analysis import analyse
 from study.f16.data import DATA_ENV, find_data
@@ -28,8 +30,8 @@ def section(out_dir: Path, data: str | os.PathLike | None = None) -> tuple[str, 
     text = [TITLE, "",
             "One shaker under the right wing, three accelerometers, sine sweeps 15 → 2 Hz at seven "
             "force levels. NL-RDM identifies the wing-torsion mode's equation on sweep levels 3, 5, 7 "
-            "jointly (one random half split per level, every level weighted the same) and is tested "
-            "on levels 2, 4, 6, which choose nothing. Records are decimated 400 → 100 Hz (the "
+            "jointly (contiguous validation blocks on each level, every level weighted the same) and "
+            "is tested on levels 2, 4, 6, which choose nothing. Records are decimated 400 → 100 Hz (the "
             "torsion at 7.3 Hz and its third harmonic lie far below 50 Hz); every simulation is "
             "scored at 50 Hz, the rate of the sysidentpy NARX peer.", "",
             f"**Torsion coordinate.** No appropriation is possible, and the three shapes are nearly "
@@ -51,6 +53,7 @@ def section(out_dir: Path, data: str | os.PathLike | None = None) -> tuple[str, 
             + ", ".join(f"{v['tapered']:.1e} / {v['padded']:.1e} (level {k})"
                         for k, v in payload["torsion"]["end_leakage"].items())
             + " relative RMS: nothing leaks from the cut ends.", "",
+            _anchor_text(payload), "",
             f"**Identified torsion equation** (N, m): `{equation_text(result)}`.", "",
             "```", format_result(result), "```", "",
             _physics_text(payload), "",
@@ -71,7 +74,34 @@ def _physics_text(payload: dict) -> str:
             "`diagnosis.physics` has each term's equivalent stiffness and damping): "
             + "; ".join(rows) + ". A `slip` term is a Jenkins element (a joint spring that sticks "
             "below its slip displacement and slides beyond it): it softens the mode and adds "
-            "damping as X grows past its slip displacement; a negative one has no physical "
-            "Jenkins reading and acts as a fitting correction. The sweep's tracking is not a "
+            "damping as X grows past its slip displacement; the anchored search refuses a "
+            "negative one (no physical Jenkins reading). The sweep's tracking is not a "
             "steady-state quantity (the sweep crosses the resonance in less than one time "
             "constant), so the comparison is of trends.")
+
+
+def _anchor_text(payload: dict) -> str:
+    """How the rungs were chosen, and the small-amplitude anchor of the last one."""
+    anchor, rungs = payload["torsion"]["anchor"], payload["diagnosis"]["rungs"]
+    mass = payload["torsion"]["mass"]
+    chosen = [r for r in rungs if r["effect"] != "small_amplitude_anchor"]
+    ladder, free = " → ".join(r["effect"] for r in chosen), chosen[-1]
+    zeta0 = payload["torsion"]["c"] / (2 * np.sqrt(anchor["k0"] * mass))
+    stuck = free["k"] + sum(a for t, a in free["terms"].items() if t.startswith("slip("))
+    stuck_text = (f"; the free fit's stuck stiffness k + ΣA_slip = {stuck:.4g} N/m is "
+                  f"{np.sqrt(max(stuck, 0.0) / mass) / (2 * np.pi):.2f} Hz")
+    return ("**Choosing on the estimation levels, extrapolating physically.** The ladder's rungs "
+            "are chosen on the estimation levels' contiguous validation blocks (a random half split "
+            "of a sweep validates each sample on its trained neighbours and kept a clearance rung that "
+            "the test levels refused): " + ladder + ". From rest a Jenkins element is stuck, so the "
+            "free fit tends at vanishing amplitude to k + ΣA_slip, not to the near-linear torsion"
+            + (stuck_text if free["effect"] != "linear" else "") + f", against level {anchor['level']}'s "
+            f"{anchor['frequency_hz']:.3f} Hz. The last rung re-searches the same Iwan elements with "
+            f"k + ΣA_slip held at k0 = m (2π f1)² = {anchor['k0']:.4g} N/m from level "
+            f"{anchor['level']}'s linear modal model (near-linear, not a test level): each slip column "
+            "becomes slip(p, d) − p, the stiffness an element loses when it slips; c stays free; a "
+            "size whose best subset has a negative joint stiffness is refused; the tolerance rule "
+            "on the estimation levels' block validation NMSE picks the size. No choice reads levels "
+            f"2, 4 or 6. The damping is not anchored: at vanishing amplitude the model's damping "
+            f"ratio is {100 * zeta0:.2f} % against level {anchor['level']}'s "
+            f"{100 * anchor['damping_ratio']:.2f} %.")
