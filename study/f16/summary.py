@@ -32,7 +32,7 @@ def format_result(result: F16Result) -> str:
                          + (f"   eq NMSE {nm:.3f} %" if nm is not None else ""))
     lines += ["", "ladder (held-out levels 2, 4, 6):"]
     for rung in payload["diagnosis"]["rungs"]:
-        lines.append(f"  {rung['effect']:18} est {rung['nmse_estimation']:.3f} %  test NMSE "
+        lines.append(f"  {rung['effect']:22} est {rung['nmse_estimation']:.3f} %  test NMSE "
                      + " ".join(f"{v:.3f}" for v in rung["nmse_test"].values()) + "  e_rms % "
                      + " | ".join(" ".join(f"{100 * x:.1f}" for x in v)
                                   for v in rung["e_rms_relative_test"].values()))
