@@ -3,6 +3,11 @@
 Each method generates a path of candidate models (thresholds, steps) on the training half; the
 model is then chosen along that path by one tolerance rule on the validation half, the same rule
 for every method, so that the comparison measures the path a method proposes and nothing else.
+The rule is applied to one of two scores: the equation error of each path model's refit
+(:func:`choose_on_path`, the default) or its windowed simulation error
+(:func:`choose_by_simulation_on_path`, the score of
+:mod:`nlrdm.nonlinear.selection.by_simulation`), so that a method's path can be chosen along
+exactly as the exhaustive search's front is.
 """
 
 from __future__ import annotations
@@ -15,7 +20,9 @@ import numpy as np
 
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE, ShootingData, models_errors
 from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, choose_size
+from nlrdm.simulation.shooting import WindowedError
 
 
 @dataclass(frozen=True)
@@ -70,6 +77,24 @@ def partial_out(problem: RegressionProblem) -> Residualised:
     if target_norm == 0.0:
         raise IdentificationError("the target is explained exactly by the forced columns alone")
     return Residualised(theta / norms, y / target_norm, norms, target_norm)
+
+
+def compress(residual: Residualised) -> Residualised:
+    """The same least-squares problem in ``n_candidates + 1`` rows instead of ``n_train``.
+
+    With the reduced QR ``theta = Q R``, ``|y - theta w|^2 = |Q^T y - R w|^2 + |y - Q Q^T y|^2``
+    for every ``w``: the rows ``[R; 0]`` and ``[Q^T y; |y - Q Q^T y|]`` have the same Gram matrix,
+    the same products with the target and the same residual norm for every coefficient vector,
+    so an optimizer that sees the data only through least squares on them (STLSQ, SR3, SSR)
+    returns the same coefficients (to rounding), at a cost that no longer grows with the record.
+    Columns and target keep their unit norms.
+    """
+    q, r = np.linalg.qr(residual.theta)
+    projected = q.T @ residual.y
+    rest = float(np.linalg.norm(residual.y - q @ projected))
+    theta = np.vstack([r, np.zeros((1, r.shape[1]))])
+    return Residualised(theta, np.append(projected, rest), residual.column_norms,
+                        residual.target_norm)
 
 
 def choose_on_path(sizes: Sequence[int], nmse_valid: Sequence[float],
@@ -148,6 +173,77 @@ def select_on_path(problem: RegressionProblem, method: str, path: Sequence[tuple
                   path_nmse_valid=[s if np.isfinite(s) else None for s in scores])
     return Selection.refit(problem, method, unique[chosen], perf_counter() - seconds_start,
                            record)
+
+
+def path_columns(problem: RegressionProblem, selection: Selection) -> list[tuple[int, ...]]:
+    """Candidate columns of every model on the path a baseline recorded (``details["path"]``)."""
+    index = {name: j for j, name in enumerate(problem.names)}
+    return [tuple(sorted(index[name] for name in terms)) for terms in selection.details["path"]]
+
+
+def refit_models(problem: RegressionProblem, supports: Sequence[tuple[int, ...]]
+                 ) -> list[tuple[tuple[int, ...], np.ndarray | None]]:
+    """``(columns, coefficients)`` of the training-half refit of each support (forced first).
+
+    A collinear support, which cannot be refitted, gets ``None``.
+    """
+    models = []
+    for columns in supports:
+        try:
+            models.append((tuple(columns), problem.fit(columns)))
+        except IdentificationError:
+            models.append((tuple(columns), None))
+    return models
+
+
+def path_errors(problem: RegressionProblem,
+                models: Sequence[tuple[tuple[int, ...], np.ndarray | None]],
+                data: ShootingData) -> WindowedError:
+    """Windowed simulation NMSE of models given by columns and coefficients (forced first).
+
+    All models are integrated in one batch (:func:`~nlrdm.nonlinear.selection.by_simulation.models_errors`);
+    a model without coefficients (collinear) is reported as diverged, so it cannot be chosen.
+    """
+    n_forced = len(problem.forced_names)
+    c, k = np.zeros(len(models)), np.zeros(len(models))
+    coeffs = np.zeros((len(models), problem.n_candidates))
+    missing = np.array([coefficients is None for _, coefficients in models], dtype=bool)
+    for i, (columns, coefficients) in enumerate(models):
+        if coefficients is None:
+            continue
+        c[i] = coefficients[problem.forced_names.index("c")]
+        k[i] = coefficients[problem.forced_names.index("k")]
+        coeffs[i, list(columns)] = coefficients[n_forced:]
+    if not models:
+        return WindowedError(nmse=np.zeros(0), diverged=np.zeros(0, dtype=bool), n_windows=0)
+    errors = models_errors(data, problem.names, c, k, coeffs)
+    return WindowedError(nmse=np.where(missing, np.inf, errors.nmse),
+                         diverged=errors.diverged | missing, n_windows=errors.n_windows)
+
+
+def choose_by_simulation_on_path(sizes: Sequence[int], errors: WindowedError, fallback: int,
+                                 tolerance: tuple[float, float] = SIMULATION_TOLERANCE) -> int:
+    """Index of the path model the tolerance rule picks by windowed simulation NMSE.
+
+    The rule of :func:`choose_on_path` on another score: the smallest size whose best windowed
+    NMSE is within ``best * (1 + relative) + absolute``. A diverged model scores ``inf``; a path
+    whose every model diverged keeps ``fallback`` (the equation rule's choice), as
+    :func:`~nlrdm.nonlinear.selection.by_simulation.choose_by_simulation` does for the front.
+
+    Parameters
+    ----------
+    sizes : sequence of int
+        Number of candidate terms of each model on the path.
+    errors : WindowedError
+        Windowed simulation NMSE of each model (same order as ``sizes``).
+    fallback : int
+        Index returned when every model diverged.
+    tolerance : (float, float)
+        Relative and absolute (NMSE %) tolerance.
+    """
+    if errors.diverged.all():
+        return int(fallback)
+    return choose_on_path(sizes, np.where(errors.diverged, np.inf, errors.nmse), tolerance)
 
 
 def check_rule(rule: str, known: tuple[str, ...]) -> None:

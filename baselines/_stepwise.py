@@ -136,9 +136,13 @@ def _scaled_training(problem: RegressionProblem) -> tuple[np.ndarray, np.ndarray
 
 
 def _ols(design: np.ndarray, y: np.ndarray, n_forced: int, mask: np.ndarray):
-    """statsmodels OLS of the forced columns plus the masked candidates."""
+    """statsmodels OLS of the forced columns plus the masked candidates.
+
+    ``hasconst=False``: the design has no constant column, so statsmodels is told instead of
+    searching for an implicit one (a rank computation per fit, half of the fit's time).
+    """
     keep = np.concatenate([np.ones(n_forced, dtype=bool), mask])
-    return sm.OLS(y, design[:, keep]).fit()
+    return sm.OLS(y, design[:, keep], hasconst=False).fit()
 
 
 def _pvalue(fit, mask: np.ndarray, column: int, n_forced: int) -> float:

@@ -7,9 +7,10 @@ Two uses of pysindy:
   are partialled out of the candidates and the target on the training rows first
   (:func:`baselines._path.partial_out`), so ``c`` and ``k`` are never thresholded; columns and
   target are scaled to unit norm, so a threshold is a share of the non-(c, k) target, whatever
-  the units of the terms.
-- :func:`fit_pysindy_model` runs pysindy's own ``SINDy`` model as a user of pysindy would: modal
-  states, the modal force as control input, pysindy's differentiation and polynomial library, and
+  the units of the terms; the optimizer then sees the same least squares in ``n + 1`` rows
+  (:func:`baselines._path.compress`).
+- :func:`fit_pysindy_model` runs pysindy's own model as a user of pysindy would: modal states,
+  the modal force as control input, pysindy's differentiation, polynomial library and STLSQ, and
   reads the ``v_r'`` equation back into our term names.
 """
 
@@ -28,7 +29,7 @@ from nlrdm.model.terms import parse_term
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
 from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE
 
-from ._path import Residualised, check_rule, choose_on_path, partial_out, select_on_path
+from ._path import Residualised, check_rule, choose_on_path, compress, partial_out, select_on_path
 
 RULES = ("validation", "threshold")
 SSR_RULES = ("validation", "inflection")
@@ -131,7 +132,7 @@ def _select_thresholded(problem: RegressionProblem, method: str, optimizer, para
         raise OptionError(f"bad threshold options: n_thresholds={n_thresholds}, "
                           f"threshold={threshold}")
     start = perf_counter()
-    residual = partial_out(problem)
+    residual = compress(partial_out(problem))
     thresholds = (np.array([threshold]) if rule == "threshold"
                   else _threshold_sweep(residual.theta, residual.y, n_thresholds))
     path, failures = [], 0
@@ -203,7 +204,7 @@ def select_sindy_ssr(problem: RegressionProblem, rule: str = "validation", alpha
     if alpha < 0.0:
         raise OptionError(f"alpha must be non-negative, got {alpha}")
     start = perf_counter()
-    residual = partial_out(problem)
+    residual = compress(partial_out(problem))
     optimizer = ps.SSR(alpha=alpha, max_iter=max(problem.n_candidates, 1), unbias=True)
     optimizer.fit(residual.theta, residual.y)
     path = [_support(coef) for coef in optimizer.history_] + [()]
@@ -235,7 +236,10 @@ def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.nda
                       threshold: float | None = None, degree: int = 3,
                       differentiation: str = "finite", n_thresholds: int = 20,
                       tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> Selection:
-    """pysindy's own ``SINDy`` model on the modal states, read back into the problem's terms.
+    """pysindy's own model on the modal states, read back into the problem's terms.
+
+    pysindy's differentiation, ``PolynomialLibrary`` and ``STLSQ`` as ``SINDy.fit`` runs them,
+    on the one equation read back (:func:`_fit_stlsq`).
 
     The states are every mode's displacement ``p_j`` and the appropriated mode's velocity ``v_r``
     (feature names ``p1, p2, ..., v<r>``), the control input ``u`` is the modal force ``f_r``
@@ -254,7 +258,10 @@ def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.nda
     ``v_r'`` per unit-norm library column); otherwise ``n_thresholds`` thresholds spaced
     geometrically over the magnitudes of the normalised least-squares coefficients are swept and
     the model is chosen by the shared validation rule on the number of nonzero terms of the
-    ``v_r'`` equation (:func:`baselines._path.choose_on_path`).
+    ``v_r'`` equation (:func:`baselines._path.choose_on_path`). Every model of the sweep is kept
+    in ``details`` (``path``: its terms; ``path_coefficients``: pysindy's own coefficients, forced
+    first; ``path_sizes``: its nonzero count), so that a caller can choose along the same sweep
+    by another score.
 
     Parameters
     ----------
@@ -298,13 +305,19 @@ def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.nda
               else ps.SmoothedFiniteDifference())
     x_dot = method(x, t)
     train = problem.train
-    data = (x[train], t[train], x_dot[train], force[train].reshape(-1, 1), names)
+    library = ps.PolynomialLibrary(degree=degree, include_bias=False)
+    theta = np.asarray(library.fit_transform(np.column_stack([x[train], force[train]])))
+    features = library.get_feature_names(names + ["f"])
+    target = x_dot[train, -1:]
+    # STLSQ's own starting point (least squares on the unit-norm library), computed once
+    start_coef = np.linalg.lstsq(theta / np.linalg.norm(theta, 2, axis=0), target, rcond=None)[0].T
     if threshold is not None:
-        fits = [_fit_sindy(data, threshold, degree)]
+        fits = [_fit_stlsq(theta, target, threshold, start_coef)]
     else:
-        fits = [_fit_sindy(data, value, degree)
-                for value in _model_thresholds(_fit_sindy(data, 0.0, degree), n_thresholds)]
-    records = [_read_back(model, mass, mode, problem) for model in fits]
+        fits = [_fit_stlsq(theta, target, value, start_coef)
+                for value in _model_thresholds(_fit_stlsq(theta, target, 0.0, start_coef),
+                                               n_thresholds)]
+    records = [_read_back(optimizer, features, mass, mode, problem) for optimizer in fits]
     if threshold is None:
         scores = [problem.score(columns, coefficients) for columns, coefficients, _ in records]
         chosen = choose_on_path([extra["n_nonzero"] for *_, extra in records], scores, tolerance)
@@ -312,45 +325,52 @@ def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.nda
         chosen = 0
     columns, coefficients, extra = records[chosen]
     extra.update(differentiation=differentiation, degree=degree,
-                 rule="threshold" if threshold is not None else "validation")
+                 rule="threshold" if threshold is not None else "validation",
+                 path=[[problem.names[j] for j in c] for c, _, _ in records],
+                 path_coefficients=[[float(a) for a in values] for _, values, _ in records],
+                 path_sizes=[e["n_nonzero"] for *_, e in records])
     return Selection.from_coefficients(problem, "pysindy", columns, coefficients,
                                        perf_counter() - start, extra)
 
 
-def _fit_sindy(data: tuple, threshold: float, degree: int) -> ps.SINDy:
-    """One pysindy SINDy fit of the training rows (derivatives already taken on the record)."""
-    x, t, x_dot, u, names = data
-    model = ps.SINDy(
-        # alpha=0: each STLSQ pass is least squares on its support, so unbiasing is a no-op
-        optimizer=ps.STLSQ(threshold=threshold, alpha=0.0, normalize_columns=True, max_iter=100,
-                           unbias=False),
-        feature_library=ps.PolynomialLibrary(degree=degree, include_bias=False),
-    )
+def _fit_stlsq(theta: np.ndarray, target: np.ndarray, threshold: float,
+               start_coef: np.ndarray) -> ps.STLSQ:
+    """pysindy's STLSQ on the library of the training rows, for the ``v_r'`` equation.
+
+    What ``SINDy.fit`` does with the library and the derivatives, for the one equation read back:
+    STLSQ thresholds and regresses each target on its own, so the ``v_r'`` row is the one a
+    ``SINDy`` fit of every state's derivative gives (same support; coefficients to ~1e-12
+    relative), without fitting the other states' rows. The library is built once for every
+    threshold, and ``start_coef`` is the least-squares start STLSQ would compute itself.
+    """
+    # alpha=0: each STLSQ pass is least squares on its support, so unbiasing is a no-op
+    optimizer = ps.STLSQ(threshold=threshold, alpha=0.0, normalize_columns=True, max_iter=100,
+                         unbias=False, initial_guess=start_coef.copy())
     with warnings.catch_warnings():
-        # the displacement equations of other modes may lose every term: irrelevant here
+        # a threshold above every coefficient leaves the equation empty: a model of the path
         warnings.filterwarnings("ignore", message="Sparsity parameter is too big")
-        model.fit(x, t=t, x_dot=x_dot, u=u, feature_names=names + ["f"])
-    return model
+        optimizer.fit(theta, target)
+    return optimizer
 
 
-def _model_thresholds(model: ps.SINDy, n_thresholds: int) -> np.ndarray:
+def _model_thresholds(optimizer: ps.STLSQ, n_thresholds: int) -> np.ndarray:
     """Geometric thresholds over the normalised least-squares coefficients of the v_r' row."""
-    norms = np.linalg.norm(np.asarray(model.optimizer.Theta_), axis=0)
-    scaled = np.abs(model.coefficients()[-1]) * norms
+    norms = np.linalg.norm(np.asarray(optimizer.Theta_), axis=0)
+    scaled = np.abs(optimizer.coef_[-1]) * norms
     scaled = scaled[scaled > 0.0]
     return np.geomspace(scaled.min() / 10.0, 1.1 * scaled.max(), n_thresholds)
 
 
-def _read_back(model: ps.SINDy, mass: float, mode: int,
+def _read_back(optimizer: ps.STLSQ, features: list[str], mass: float, mode: int,
                problem: RegressionProblem) -> tuple[tuple[int, ...], np.ndarray, dict]:
     """Columns and forced-first coefficients of the v_r' equation in the problem's terms."""
-    row = model.coefficients()[-1]
+    row = optimizer.coef_[-1]
     index = {name: j for j, name in enumerate(problem.names)}
     linear = {f"v{mode}": 0.0, f"p{mode}": 0.0}
     candidates: dict[int, float] = {}
     unmapped: dict[str, float] = {}
     force_coefficient = 0.0
-    for feature, xi in zip(model.get_feature_names(), row, strict=True):
+    for feature, xi in zip(features, row, strict=True):
         if xi == 0.0:
             continue
         name = _our_name(feature)
@@ -367,9 +387,15 @@ def _read_back(model: ps.SINDy, mass: float, mode: int,
     coefficients = np.array(forced + [candidates[j] for j in columns])
     extra = {"unmapped": unmapped, "n_nonzero": int(np.count_nonzero(row)),
              "force_coefficient_times_mass": mass * force_coefficient,
-             "threshold": float(model.optimizer.threshold),
-             "equation": model.equations()[-1]}
+             "threshold": float(optimizer.threshold), "equation": _equation(row, features)}
     return columns, coefficients, extra
+
+
+def _equation(row: np.ndarray, features: list[str], precision: int = 3) -> str:
+    """The right-hand side as ``SINDy.equations`` writes it (terms rounding to zero left out)."""
+    terms = [f"{c: .{precision}f} {name}" for c, name in zip(row, features)
+             if np.round(c, precision) != 0]
+    return " + ".join(terms)
 
 
 def _our_name(feature: str) -> str:

@@ -22,9 +22,11 @@ from study.harness import (
     METHOD_NAMES,
     NONLINEAR_MODES,
     RIGS,
+    VARIANTS,
     DatasetSpec,
     Score,
     comparison_specs,
+    is_default_variant,
 )
 from study.sweep import SWEEPS, SweepRow, evaluate_specs, plot_sweep, run_sweeps
 
@@ -74,42 +76,55 @@ def sweep_label(name: str, rig: str, mode: int) -> str:
     return f"{name}@{rig}/mode{mode}"
 
 
+def variant_label(rule: str, split: str) -> str:
+    """Key of a (rule, split) in the results, ``"simulation/blocks"``."""
+    return f"{rule}/{split}"
+
+
 def run(plan: Plan, jobs: int = -1, progress: bool = False
-        ) -> tuple[list[Score], dict[str, list[SweepRow]]]:
-    """Scores of the comparison datasets, and the rows of each sweep by its :func:`sweep_label`
-    (each dataset evaluated once)."""
+        ) -> tuple[list[Score], list[Score], dict[str, list[SweepRow]]]:
+    """Scores of the comparison datasets (default rule and split; the other rules and splits),
+    and the rows of each sweep by its :func:`sweep_label` (default rule and split), each dataset
+    evaluated once."""
     specs = comparison_specs(plan.seeds, noise=NOISE)
-    done = evaluate_specs(specs, METHOD_NAMES, jobs=jobs, progress=progress)
-    rows = [row for spec in specs for row in done[spec]]
+    done = evaluate_specs(specs, METHOD_NAMES, jobs=jobs, progress=progress, variants=VARIANTS)
+    every = [row for spec in specs for row in done[spec]]
+    rows = [row for row in every if is_default_variant(row)]
+    variant_rows = [row for row in every if not is_default_variant(row)]
     sweep_rows = {}
     for name, rig, mode in plan.sweeps:
         base = DatasetSpec(rig=rig, mode=mode, noise=NOISE)
         sweep_rows[sweep_label(name, rig, mode)] = run_sweeps(
             base, (name,), plan.sweep_seeds, SWEEP_METHODS, quick=plan.quick, jobs=jobs,
             progress=progress, known=done)
-    return rows, sweep_rows
+    return rows, variant_rows, sweep_rows
 
 
-def points_json(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]]) -> dict:
-    """``comparison_points.json``: every comparison row, and every sweep row with its label."""
+def points_json(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]],
+                variant_rows: Sequence[Score] = ()) -> dict:
+    """``comparison_points.json``: every comparison row (default rule and split), every sweep row
+    with its label, and the rows of the other rules and splits (``variants``)."""
     return {"comparison": [row.to_dict() for row in rows],
             "sweeps": [{**row.to_dict(), "sweep_label": label}
-                       for label, sub in sweep_rows.items() for row in sub]}
+                       for label, sub in sweep_rows.items() for row in sub],
+            "variants": [row.to_dict() for row in variant_rows]}
 
 
 def section(out_dir: Path, quick: bool) -> tuple[str, dict]:
     """Run the comparison, write its figures into ``out_dir``, return (Markdown, results).
 
     ``results`` is ``{"methods": {name: aggregated scores}, "ranking": [...], "datasets": {...},
-    "sweeps": {...}, "rules": {...}}``; every comparison row is written to
-    ``comparison_points.json`` beside the figures.
+    "sweeps": {...}, "rules": {...}, "variants": {"equation/random": {...}, ...}}`` (the first
+    keys for the default rule and split); every row is written to ``comparison_points.json``
+    beside the figures.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     plan = Plan.make(quick)
-    rows, sweep_rows = run(plan, progress=not quick)
-    write_json(out_dir / "comparison_points.json", points_json(rows, sweep_rows))
+    rows, variant_rows, sweep_rows = run(plan, progress=not quick)
+    write_json(out_dir / "comparison_points.json", points_json(rows, sweep_rows, variant_rows))
     results = summarize(rows, sweep_rows, plan)
+    results["variants"] = summarize_variants(list(rows) + list(variant_rows))
     figures = write_figures(rows, sweep_rows, plan, out_dir)
     return markdown(results, figures, plan), results
 
@@ -131,6 +146,9 @@ def aggregate(rows: Sequence[Score]) -> dict:
         "failed": len(rows) - len(ok),
         "nmse_equation_median": _median([r.nmse_equation for r in ok]),
         "nmse_simulation_median": _median(simulation),
+        "nmse_simulation_windowed_median": _median(
+            [r.nmse_simulation_windowed if r.nmse_simulation_windowed is not None else np.inf
+             for r in ok] + [np.inf] * (len(rows) - len(ok))),
         "stable_share": _mean([float(r.stable) for r in rows]),
         "precision_mean": _mean([r.precision for r in ok]),
         "recall_mean": _mean([r.recall for r in ok]),
@@ -165,6 +183,11 @@ def _by(rows: Sequence[Score], method: str) -> list[Score]:
 
 def _simulation_key(row: Score) -> float:
     return row.nmse_simulation if row.stable and row.error is None else np.inf
+
+
+def _windowed_key(row: Score) -> float:
+    value = row.nmse_simulation_windowed
+    return value if value is not None and row.error is None else np.inf
 
 
 def _equation_key(row: Score) -> float:
@@ -255,6 +278,56 @@ def summarize(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]], plan
                                        "noise RMS of the target"}}
 
 
+def front_check(rows: Sequence[Score], method: str) -> dict:
+    """Where ``method`` simulates better than the exhaustive choice, does the front hold as good?
+
+    Over the datasets where ``method``'s model has a lower whole-record simulation NMSE than the
+    exhaustive search's chosen model: ``better`` (their count), ``front_as_good`` (of them, the
+    search's best model of the same size, ``SearchResult.best_per_size``, simulates at least as
+    well as ``method``'s), ``same_as_front`` (``method``'s model is that front model), and the
+    same two counts by the windowed simulation NMSE (``better_windowed``,
+    ``front_as_good_windowed``).
+    """
+    reference = {r.dataset: r for r in _by(rows, "exhaustive")}
+    counts = dict.fromkeys(("better", "front_as_good", "same_as_front", "better_windowed",
+                            "front_as_good_windowed"), 0)
+    for row in _by(rows, method):
+        exhaustive = reference.get(row.dataset)
+        if exhaustive is None or not exhaustive.front:
+            continue
+        front = {f["size"]: f for f in exhaustive.front}.get(len(row.terms))
+        for key, score, front_key in (("", _simulation_key, "nmse_simulation"),
+                                      ("_windowed", _windowed_key, "nmse_simulation_windowed")):
+            if score(row) >= score(exhaustive):
+                continue
+            counts["better" + key] += 1
+            value = np.inf if front is None or front[front_key] is None else front[front_key]
+            counts["front_as_good" + key] += int(value <= score(row))
+            if not key and front is not None:
+                counts["same_as_front"] += int(set(front["terms"]) == set(row.terms))
+    return counts
+
+
+def summarize_variants(rows: Sequence[Score]) -> dict:
+    """Per (rule, split): ranking by whole-record and by windowed simulation NMSE, aggregates,
+    agreement with the exhaustive search and the front check of every method."""
+    summary = {}
+    for rule, split in VARIANTS:
+        sub = [r for r in rows if (r.rule, r.split) == (rule, split)]
+        present = [m for m in METHOD_NAMES if _by(sub, m)]
+        if not present:
+            continue
+        summary[variant_label(rule, split)] = {
+            "rule": rule, "split": split,
+            "ranking": ranking(sub, present),
+            "ranking_windowed": ranking(sub, present, _windowed_key),
+            "methods": {m: {**aggregate(_by(sub, m)), "same_terms_as_exhaustive": agreement(sub, m),
+                            "front_check": front_check(sub, m) if m != "exhaustive" else None}
+                        for m in present},
+        }
+    return summary
+
+
 # --- figures ----------------------------------------------------------------------------------
 
 
@@ -330,8 +403,9 @@ def markdown(results: dict, figures: Sequence[tuple[str, str]], plan: Plan) -> s
         "split per dataset (a hash of the problem's arrays is recorded per method and is the same "
         "for all). Each baseline proposes its path of models on the training half and the model is "
         "chosen on it by the exhaustive search's tolerance rule on the validation half; "
-        "`pysindy_model` is pysindy's own `SINDy` on the modal states with the modal force as "
-        "control input and its own differentiation. A true term is *relevant* when the RMS of its "
+        "`pysindy_model` is pysindy's own model (its differentiation, polynomial library and "
+        "STLSQ, as `SINDy.fit` runs them, on the `v_r'` equation) on the modal states with the "
+        "modal force as control input. A true term is *relevant* when the RMS of its "
         "true contribution over the fitted samples exceeds the noise RMS of the target; precision "
         "and recall are over relevant terms in the library; coefficient errors are relative, of "
         "`c`, `k` and the direct nonlinear terms. The ranking is the mean rank of the validation "
@@ -344,7 +418,75 @@ def markdown(results: dict, figures: Sequence[tuple[str, str]], plan: Plan) -> s
     ]
     for name, caption in figures:
         lines += [f"![{caption}]({name})", "", f"*{caption}*", ""]
+    lines += _variants_markdown(results)
     lines += ["### Discussion", ""] + [f"- {s}" for s in discussion(results)] + [""]
+    return "\n".join(lines)
+
+
+RULE_TEXT = {"equation": "equation-error rule", "simulation": "simulation rule"}
+SPLIT_TEXT = {"random": "random half split", "blocks": "block split"}
+
+
+def _variants_markdown(results: dict) -> list[str]:
+    """The ranking table of every (rule, split), side by side, and the front check."""
+    variants = results.get("variants") or {}
+    if not variants:
+        return []
+    lines = [
+        "### Both rules, both splits",
+        "",
+        "Every method is run once per split on the same problem and builds its path on that "
+        "split's training half. *Equation-error rule*: the tolerance rule on the validation "
+        "equation NMSE along the path (the tables above). *Simulation rule*: every model on the "
+        "path (the exhaustive search's: its front, the best model of each size) is refitted on the "
+        "training half (pysindy's model keeps its own coefficients), integrated over validation "
+        "windows of three cycles, each started from the measured state "
+        "(`nlrdm.simulation.shooting`), and the same tolerance rule is applied to that windowed "
+        "NMSE (`baselines._path.choose_by_simulation_on_path`, the rule of "
+        "`nlrdm.nonlinear.selection.by_simulation`). *Random half split*: half of the instants at "
+        "random (the paper's); *block split*: contiguous validation blocks "
+        "(`nlrdm.nonlinear.regression.split_blocks`). Ranked by the mean rank of the whole-record "
+        "simulation NMSE (integrated from rest over the record, scored on the held-out instants); "
+        "the windowed mean rank beside it. Medians over datasets; unstable models count as worst. "
+        "The sweeps above use the equation-error rule on the random half split only.",
+        "",
+    ]
+    for label, variant in variants.items():
+        lines += [f"**{RULE_TEXT[variant['rule']]}, {SPLIT_TEXT[variant['split']]}** "
+                  f"(`{label}`)", "", _variant_table(variant), ""]
+    lines += ["Where a method's model simulates better over the whole record than the exhaustive "
+              "search's choice, does the search's front (its best model of that size by equation "
+              "error) hold one at least as good? (datasets better / of them front as good / of "
+              "them the very same model):", "",
+              "| method | " + " | ".join(f"`{label}`" for label in variants) + " |",
+              "|---|" + "---|" * len(variants)]
+    methods = [m for m in METHOD_NAMES if m != "exhaustive"
+               and any(m in v["methods"] for v in variants.values())]
+    for m in methods:
+        cells = []
+        for variant in variants.values():
+            check = variant["methods"].get(m, {}).get("front_check")
+            cells.append("-" if check is None else
+                         f"{check['better']} / {check['front_as_good']} / {check['same_as_front']}")
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return lines
+
+
+def _variant_table(variant: dict) -> str:
+    head = ("| rank | method | mean rank | mean rank windowed | median windowed simulation NMSE | "
+            "median whole-record simulation NMSE | median equation NMSE | mean terms | stable | "
+            "same terms as exhaustive |")
+    windowed = {e["method"]: e["mean_rank"] for e in variant["ranking_windowed"]}
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for place, entry in enumerate(variant["ranking"], start=1):
+        a = variant["methods"][entry["method"]]
+        lines.append(
+            f"| {place} | {entry['method']} | {entry['mean_rank']:.2f} | "
+            f"{windowed[entry['method']]:.2f} | {_pct(a['nmse_simulation_windowed_median'])} | "
+            f"{_pct(a['nmse_simulation_median'])} | {_pct(a['nmse_equation_median'])} | "
+            f"{_num(a['terms_mean'])} | {_num(a['stable_share'])} | "
+            f"{_num(a['same_terms_as_exhaustive'])} |")
     return "\n".join(lines)
 
 
@@ -379,7 +521,78 @@ def _dataset_table(results: dict) -> str:
 def discussion(results: dict) -> list[str]:
     """Sentences on who wins where, by how much and why, from the numbers."""
     return (_overall(results) + _per_dataset(results) + _library_and_correlation(results)
-            + _damping(results) + _sweep_sentences(results) + _time(results))
+            + _damping(results) + _sweep_sentences(results) + _time(results) + _trust(results))
+
+
+def _trust(results: dict) -> list[str]:
+    """Rules, splits and the front check: which method to trust, and when (from the numbers)."""
+    variants = results.get("variants") or {}
+    if not variants:
+        return []
+    sentences = []
+    places = []
+    for label, v in variants.items():
+        order = [e["method"] for e in v["ranking"]]
+        leader = order[0]
+        place = order.index("exhaustive") + 1
+        places.append(place)
+        a, lead = v["methods"]["exhaustive"], v["methods"][leader]
+        places_text = ("the exhaustive search leads" if place == 1 else
+                       f"{leader} leads (mean rank {v['ranking'][0]['mean_rank']:.2f}, median "
+                       f"whole-record {_pct(lead['nmse_simulation_median'])}, windowed "
+                       f"{_pct(lead['nmse_simulation_windowed_median'])}), the exhaustive search "
+                       f"places {place} of {len(order)}")
+        sentences.append(
+            f"`{label}`: {places_text}; exhaustive median whole-record simulation NMSE "
+            f"{_pct(a['nmse_simulation_median'])}, windowed {_pct(a['nmse_simulation_windowed_median'])}, "
+            f"{_num(a['terms_mean'])} terms on average; last {order[-1]}.")
+    for split in ("random", "blocks"):
+        eq, sim = variants.get(f"equation/{split}"), variants.get(f"simulation/{split}")
+        if not (eq and sim):
+            continue
+        parts = []
+        for m in ("exhaustive", *[x for x in SWEEP_METHODS if x != "exhaustive"]):
+            if m in eq["methods"] and m in sim["methods"]:
+                before, after = (eq["methods"][m]["nmse_simulation_median"],
+                                 sim["methods"][m]["nmse_simulation_median"])
+                parts.append(f"{m} {_pct(before)} -> {_pct(after)}")
+        sentences.append(f"Choosing by the windowed simulation error instead of the equation error "
+                         f"({SPLIT_TEXT[split]}), median whole-record simulation NMSE: "
+                         + ", ".join(parts) + ".")
+    better = front = same = 0
+    for v in variants.values():
+        for m, a in v["methods"].items():
+            if a.get("front_check") and m in SWEEP_METHODS:
+                better += a["front_check"]["better"]
+                front += a["front_check"]["front_as_good"]
+                same += a["front_check"]["same_as_front"]
+    if better:
+        verdict = ("so where a path method beat the exhaustive choice it was mostly the size the "
+                   "rule picked, not a subset the search missed" if front >= better / 2 else
+                   "so there the path methods found subsets that validate worse in equation error "
+                   "but simulate better: the equation error's best subset of a size is not the "
+                   "simulation's")
+        sentences.append(
+            f"Front check, over every rule and split: in {better} (dataset, path method) cases a "
+            f"path method's model simulated better over the whole record than the exhaustive "
+            f"choice; in {front} of them the search's front held a model of the same size at least "
+            f"as good ({same} the very same model), {verdict}.")
+    poor = [n for n, g in results["datasets"].items()
+            if all((a["nmse_simulation_median"] or np.inf) > 5.0 for a in g["methods"].values())]
+    leads = sum(p == 1 for p in places)
+    advice = (f"The exhaustive search leads under {leads} of the {len(places)} rules and splits"
+              if leads else "The exhaustive search leads under none of the rules and splits")
+    advice += (f" (its place: {', '.join(f'{label} {p}' for label, p in zip(variants, places))}). "
+               "Its front holds every path's model of a size whenever it is the best by equation "
+               "error, so an engineer who wants one model should take the exhaustive front and "
+               "choose along it by the score the model will be used for; a path method is a check, "
+               "not a substitute: where it disagrees, simulate both.")
+    if poor:
+        advice += (f" No model should be trusted for simulation on {', '.join(poor)}: every method "
+                   "simulates above 5 % there while its equation error is small, so a good equation "
+                   "error alone is no licence to simulate.")
+    sentences.append(advice)
+    return sentences
 
 
 def _damping(results: dict) -> list[str]:

@@ -12,8 +12,10 @@ Scoring rules, the same for every method:
 
 * ``nmse_equation``: validation-half NMSE (%) of the restoring force, recomputed here from the
   method's terms and coefficients with :meth:`RegressionProblem.score`.
-* ``nmse_simulation``: :func:`nlrdm.identify.simulation_scores`; ``None`` with ``stable=False`` when
-  the identified equation diverges (never NaN).
+* ``nmse_simulation``: :func:`nlrdm.identify.simulation_scores` (whole record, integrated from
+  rest); ``None`` with ``stable=False`` when the identified equation diverges (never NaN).
+* ``nmse_simulation_windowed``: the windowed (multiple-shooting) simulation NMSE of
+  :mod:`nlrdm.simulation.shooting` over the validation windows; ``None`` if it diverged.
 * Term recovery: a true term is *relevant* when its contribution, the RMS over the fitted samples
   of ``A_true * term`` evaluated on the noise-free modal states, exceeds the RMS of the noise on
   the target ``f_r - m_r a_r`` over the same samples (noisy minus noise-free target), or 0.1 % of
@@ -23,7 +25,16 @@ Scoring rules, the same for every method:
 * Coefficient error of the direct terms: ``|A_hat - A_true| / |A_true|`` for ``c``, ``k`` and each
   true nonzero direct nonlinear term in the library (only mode r's states), an unselected term
   counting as ``A_hat = 0`` (error 1).
-* ``seconds``: wall-clock time of the method call, measured here.
+* ``seconds``: wall-clock time of the method call, measured here (under the simulation rule,
+  plus the windowed simulation of its path).
+
+Rules and splits (:data:`VARIANTS`): every method is run once per split (``"random"`` half, or
+contiguous ``"blocks"``) and builds its path of models on that split's training half. Under the
+``"equation"`` rule the model is chosen along the path by the tolerance rule on the validation
+equation NMSE (what the method returns); under the ``"simulation"`` rule each path model's refit
+(pysindy's model: its own coefficients) is integrated over the validation windows and the same
+tolerance rule is applied to the windowed NMSE (:func:`baselines._path.choose_by_simulation_on_path`);
+for the exhaustive search the path is its front, the best model of each size.
 """
 
 from __future__ import annotations
@@ -38,13 +49,22 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from baselines import METHODS, fit_pysindy_model
+from baselines._path import choose_by_simulation_on_path, path_errors, refit_models
 from nlrdm.errors import NlrdmError, OptionError
 from nlrdm.model.terms import evaluate, parse_term
-from nlrdm.nonlinear.identify import candidate_terms, regression_problem, simulation_scores
-from nlrdm.nonlinear.regression import RegressionProblem, Selection
+from nlrdm.nonlinear.identify import (
+    candidate_terms,
+    regression_problem,
+    shooting_data,
+    simulation_scores,
+)
+from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_samples
+from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE, ShootingData
+from nlrdm.nonlinear.selection.rules import describe_rule
 from nlrdm.nonlinear.states import ModalStates, modal_states
 from nlrdm.nonlinear.transform import band_limit, to_modal
 from nlrdm.records import ModalRecord
+from nlrdm.simulation.shooting import WindowedError
 from study.rigs import NONLINEAR_MODES
 from study.rigs.burst import DEFAULT_LEVELS, appropriated_burst, true_pattern
 from study.rigs.replica import replica_rig
@@ -65,9 +85,18 @@ shaker 2's sign flipped (the pattern of a mode of the other symmetry)."""
 
 RIGS = ("replica", "wing")
 PYSINDY_THRESHOLDS = 10
-"""Thresholds pysindy's own model sweeps (each is a full ``SINDy.fit``: the slow method)."""
+"""Thresholds pysindy's own model sweeps (each an STLSQ fit of its 119-column library: the slow
+method)."""
 NOISE_FLOOR = 1e-3
 """Relevance threshold as a share of the target RMS when the data carry no noise."""
+SPLITS = ("random", "blocks")
+"""Sample splits of the comparison (:func:`nlrdm.nonlinear.regression.split_samples`)."""
+SELECTS = ("equation", "simulation")
+"""Scores the shared tolerance rule chooses along each method's path by."""
+DEFAULT_VARIANT = ("equation", "random")
+"""(rule, split) of the paper, of ``nlrdm identify``'s default and of the sweeps."""
+VARIANTS = tuple((rule, split) for split in SPLITS for rule in SELECTS)
+"""Every (rule, split) the comparison reports side by side."""
 
 
 @dataclass(frozen=True)
@@ -182,6 +211,10 @@ class Prepared:
         RMS (N) of the noise on the target over the fitted samples.
     threshold : float
         Relevance threshold (N): ``noise_rms``, or :data:`NOISE_FLOOR` of the target RMS.
+    split : str
+        The problem's split (:data:`SPLITS`).
+    shooting : ShootingData or None
+        Validation windows of the split, for the windowed simulation error.
     """
 
     dataset: Dataset
@@ -190,6 +223,8 @@ class Prepared:
     contributions: dict[str, float]
     noise_rms: float
     threshold: float
+    split: str = "random"
+    shooting: ShootingData | None = None
 
     @property
     def relevant(self) -> tuple[str, ...]:
@@ -225,6 +260,10 @@ class Score:
     seconds: float
     error: str | None = None
     settings: dict = field(default_factory=dict)
+    nmse_simulation_windowed: float | None = None
+    rule: str = "equation"
+    split: str = "random"
+    front: tuple = ()
 
     def to_dict(self) -> dict:
         """Plain dict for JSON."""
@@ -271,7 +310,7 @@ def make_dataset(spec: DatasetSpec) -> Dataset:
                    truth_linear={"c": truth.c, "k": truth.k})
 
 
-def prepare(dataset: Dataset) -> Prepared:
+def prepare(dataset: Dataset, split: str = "random") -> Prepared:
     """The regression problem of the dataset (its library, its seeded split) and the truth's size.
 
     Raises
@@ -279,6 +318,22 @@ def prepare(dataset: Dataset) -> Prepared:
     NlrdmError
         If the library is degenerate on these data.
     """
+    return with_split(_prepare_random(dataset), split)
+
+
+def with_split(prepared: Prepared, split: str) -> Prepared:
+    """The same prepared dataset with the problem split by ``split`` and its shooting windows."""
+    problem = prepared.problem
+    if split != prepared.split:
+        train, valid = split_samples(problem.y.size, prepared.dataset.spec.seed, split)
+        problem = replace(problem, train=train, valid=valid)
+    if prepared.shooting is not None and problem is prepared.problem:
+        return prepared
+    data = shooting_data(prepared.dataset.record, prepared.states, problem)
+    return replace(prepared, problem=problem, split=split, shooting=data)
+
+
+def _prepare_random(dataset: Dataset) -> Prepared:
     spec, record = dataset.spec, dataset.record
     library, add = LIBRARIES[spec.library]
     states = modal_states(record, start=dataset.t1)
@@ -307,7 +362,7 @@ def _target(record: ModalRecord) -> np.ndarray:
 
 
 def _pysindy(prepared: Prepared) -> Selection:
-    """pysindy's own SINDy model on the fitted window's states, force as control input."""
+    """pysindy's own model on the fitted window's states, force as control input."""
     record, states = prepared.dataset.record, prepared.states
     rows = np.flatnonzero(states.window)
     r = record.mode - 1
@@ -346,8 +401,13 @@ def problem_hash(problem: RegressionProblem) -> str:
 
 
 def score_selection(prepared: Prepared, selection: Selection, method: str, digest: str,
-                    seconds: float) -> Score:
-    """Score a method's model on the prepared dataset by the module's rules (same for all)."""
+                    seconds: float, windowed: float | None = None, rule: str = "equation",
+                    front: tuple = ()) -> Score:
+    """Score a method's model on the prepared dataset by the module's rules (same for all).
+
+    ``windowed`` is the model's windowed simulation NMSE (``None``: diverged or not computed),
+    ``rule`` the score it was chosen by, ``front`` the exhaustive search's scored front.
+    """
     problem = prepared.problem
     columns = selection.columns(problem)
     coefficients = np.array([selection.forced[n] for n in problem.forced_names]
@@ -367,7 +427,8 @@ def score_selection(prepared: Prepared, selection: Selection, method: str, diges
         coef_error_linear=max(errors["c"], errors["k"]), relevant=relevant,
         relevant_outside_library=outside, max_correlation=candidate_correlation(problem),
         seconds=seconds,
-        settings=asdict(prepared.dataset.spec))
+        settings=asdict(prepared.dataset.spec), nmse_simulation_windowed=windowed, rule=rule,
+        split=prepared.split, front=front)
 
 
 def candidate_correlation(problem: RegressionProblem) -> float:
@@ -401,63 +462,234 @@ def _coefficient_errors(prepared: Prepared, selection: Selection) -> dict[str, f
 
 
 def failed_score(spec: DatasetSpec, method: str, digest: str, seconds: float,
-                 error: NlrdmError) -> Score:
+                 error: NlrdmError, rule: str = "equation", split: str = "random") -> Score:
     """The record of a method (or a dataset) that raised: no scores, not stable, reason kept."""
     return Score(dataset=spec.name, method=method, problem_hash=digest, terms=(),
                  coefficients={}, forced={}, nmse_equation=None, nmse_simulation=None,
                  stable=False, precision=None, recall=None, coef_errors={},
                  coef_error_direct=None, coef_error_linear=None, relevant=(),
                  relevant_outside_library=(), max_correlation=None, seconds=seconds,
-                 error=str(error), settings=asdict(spec))
+                 error=str(error), settings=asdict(spec), rule=rule, split=split)
 
 
-def run_methods(prepared: Prepared, methods: Sequence[str] | None = None) -> list[Score]:
+@dataclass(frozen=True)
+class PathModels:
+    """The models a method's path offers, and which of them each rule chose.
+
+    Parameters
+    ----------
+    models : list of (tuple of int, ndarray or None)
+        Columns and coefficients (forced first; ``None``: collinear) of each model on the path:
+        refits on the training half, or pysindy's own coefficients.
+    sizes : list of int
+        Size the tolerance rule counts for each model (candidate terms; pysindy: nonzero terms).
+    errors : WindowedError
+        Windowed simulation NMSE of each model.
+    equation_choice, simulation_choice : int
+        Index of the model chosen by the equation rule (the method's own) and by the simulation
+        rule.
+    """
+
+    models: list
+    sizes: list
+    errors: object
+    equation_choice: int
+    simulation_choice: int
+
+    def windowed(self, index: int) -> float | None:
+        """Windowed NMSE (%) of model ``index``; ``None`` if it diverged."""
+        return None if self.errors.diverged[index] else float(self.errors.nmse[index])
+
+
+@dataclass
+class _WindowedCache:
+    """Windowed errors of the refits already integrated on one problem, and their cost.
+
+    A refit is fixed by its support, so methods whose paths share a model share its score; each
+    method is charged the mean cost per model times its path's length, whoever computed it first.
+    """
+
+    scores: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+    def errors(self, problem: RegressionProblem, supports: list, models: list,
+               data: ShootingData) -> WindowedError:
+        """Windowed errors of ``models`` (the refits of ``supports``), integrating only new ones."""
+        todo = [i for i, columns in enumerate(supports) if columns not in self.scores]
+        start = perf_counter()
+        fresh = path_errors(problem, [models[i] for i in todo], data)
+        self.seconds += perf_counter() - start
+        for j, i in enumerate(todo):
+            self.scores[supports[i]] = (float(fresh.nmse[j]), bool(fresh.diverged[j]))
+        nmse = np.array([self.scores[c][0] for c in supports])
+        diverged = np.array([self.scores[c][1] for c in supports], dtype=bool)
+        return WindowedError(nmse=nmse, diverged=diverged, n_windows=data.windows.n_windows)
+
+
+def path_models(prepared: Prepared, selection: Selection, whole: bool = True,
+                cache: _WindowedCache | None = None) -> PathModels:
+    """The path a method recorded in its Selection, scored by windowed simulation error.
+
+    The exhaustive search's path is its front (``details["best_per_size"]``); a baseline's is
+    ``details["path"]``, refitted; pysindy's model keeps its own coefficients
+    (``path_coefficients``). With ``whole=False`` (or no recorded path) the path is the chosen
+    model alone, with the method's own coefficients.
+    """
+    problem, details = prepared.problem, selection.details
+    index = {name: j for j, name in enumerate(problem.names)}
+    chosen = selection.columns(problem)
+    own = np.array([selection.forced[n] for n in problem.forced_names]
+                   + [selection.coefficients[problem.names[j]] for j in chosen])
+    if not whole or not ({"path", "best_per_size"} & set(details)):
+        models, sizes, equation_choice = [(chosen, own)], [len(chosen)], 0
+    elif "path_coefficients" in details:
+        models = [(tuple(index[n] for n in terms), np.asarray(values, dtype=float))
+                  for terms, values in zip(details["path"], details["path_coefficients"])]
+        sizes = list(details["path_sizes"])
+        equation_choice = next(i for i, (columns, values) in enumerate(models)
+                               if columns == chosen and np.array_equal(values, own))
+    else:
+        terms = ([row["terms"] for row in details["best_per_size"]]
+                 if "best_per_size" in details else details["path"])
+        supports = list(dict.fromkeys(tuple(sorted(index[n] for n in t)) for t in terms))
+        if tuple(sorted(chosen)) not in supports:
+            supports.append(tuple(sorted(chosen)))
+        models = refit_models(problem, supports)
+        sizes = [len(columns) for columns in supports]
+        equation_choice = supports.index(tuple(sorted(chosen)))
+        if cache is not None:
+            errors = cache.errors(problem, supports, models, prepared.shooting)
+            return PathModels(models, sizes, errors, equation_choice,
+                              choose_by_simulation_on_path(sizes, errors, equation_choice))
+    errors = path_errors(problem, models, prepared.shooting)
+    return PathModels(models, sizes, errors, equation_choice,
+                      choose_by_simulation_on_path(sizes, errors, equation_choice))
+
+
+def _simulation_selection(prepared: Prepared, selection: Selection, path: PathModels) -> Selection:
+    """The Selection of the simulation rule's model on the method's path."""
+    columns, coefficients = path.models[path.simulation_choice]
+    details = {**selection.details, "select": "simulation",
+               "rule": describe_rule("tolerance", SIMULATION_TOLERANCE),
+               "path_nmse_windowed": [path.windowed(i) for i in range(len(path.models))]}
+    return Selection.from_coefficients(prepared.problem, selection.method, columns, coefficients,
+                                       selection.seconds, details)
+
+
+def scored_front(prepared: Prepared, selection: Selection, path: PathModels) -> tuple[dict, ...]:
+    """The exhaustive front with each model's equation, windowed and whole-record simulation NMSE."""
+    problem = prepared.problem
+    rows = []
+    for i, (columns, coefficients) in enumerate(path.models):
+        if coefficients is None:
+            continue
+        model = Selection.from_coefficients(problem, "exhaustive", columns, coefficients, 0.0)
+        whole = simulation_scores(prepared.dataset.record, prepared.states, problem,
+                                  model)[1]["nmse_simulation"]
+        rows.append({"size": len(columns), "terms": list(model.terms),
+                     "nmse_equation": model.nmse_valid, "nmse_simulation_windowed": path.windowed(i),
+                     "nmse_simulation": whole})
+    return tuple(rows)
+
+
+def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
+                rules: Sequence[str] = ("equation",)) -> list[Score]:
     """Run every method on the one problem of ``prepared`` and score each the same way.
+
+    Each method runs once; with ``"simulation"`` in ``rules`` its path is also scored by the
+    windowed simulation error and chosen along by that score (one more Score per method).
 
     Raises
     ------
     OptionError
-        If a method name is unknown.
+        If a method or rule name is unknown.
     RuntimeError
         If a method modified the shared problem's arrays (the comparison would be unfair).
     """
     runners = method_runners()
     methods = tuple(methods or runners)
-    unknown = [m for m in methods if m not in runners]
+    unknown = [m for m in methods if m not in runners] + [r for r in rules if r not in SELECTS]
     if unknown:
-        raise OptionError(f"unknown methods {unknown}; known: {', '.join(runners)}")
+        raise OptionError(f"unknown methods or rules {unknown}; known: {', '.join(runners)}; "
+                          f"{', '.join(SELECTS)}")
     digest = problem_hash(prepared.problem)
-    scores = []
+    scores = {rule: [] for rule in rules}
+    cache = _WindowedCache()
     for method in methods:
         start = perf_counter()
         try:
             selection = runners[method](prepared)
         except NlrdmError as error:
-            scores.append(failed_score(prepared.dataset.spec, method, digest,
-                                        perf_counter() - start, error))
+            for rule in rules:
+                scores[rule].append(failed_score(prepared.dataset.spec, method, digest,
+                                                 perf_counter() - start, error, rule,
+                                                 prepared.split))
             continue
         seconds = perf_counter() - start
         if problem_hash(prepared.problem) != digest:
             raise RuntimeError(f"method {method} modified the shared regression problem")
-        scores.append(score_selection(prepared, selection, method, digest, seconds))
-    return scores
+        full = "simulation" in rules
+        before = cache.seconds
+        path = (path_models(prepared, selection, whole=full, cache=cache if full else None)
+                if prepared.shooting is not None else None)
+        path_seconds = perf_counter() - start - seconds - (cache.seconds - before)
+        if path is not None and full and "path_coefficients" not in selection.details:
+            path_seconds += cache.seconds / max(len(cache.scores), 1) * len(path.models)
+        front = (scored_front(prepared, selection, path)
+                 if method == "exhaustive" and path is not None and full else ())
+        equation = score_selection(prepared, selection, method, digest, seconds,
+                                   path.windowed(path.equation_choice) if path else None,
+                                   "equation", front)
+        if "equation" in rules:
+            scores["equation"].append(equation)
+        if "simulation" in rules:
+            if path is None:
+                raise OptionError("the simulation rule needs the prepared shooting windows")
+            if path.simulation_choice == path.equation_choice:
+                scores["simulation"].append(replace(equation, rule="simulation",
+                                                    seconds=seconds + path_seconds))
+            else:
+                scores["simulation"].append(score_selection(
+                    prepared, _simulation_selection(prepared, selection, path), method, digest,
+                    seconds + path_seconds, path.windowed(path.simulation_choice), "simulation",
+                    front))
+    return [score for rule in rules for score in scores[rule]]
 
 
-def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None) -> list[Score]:
-    """Dataset of ``spec`` -> every method's score (the unit of parallel work).
+def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None,
+                  variants: Sequence[tuple[str, str]] = (DEFAULT_VARIANT,)) -> list[Score]:
+    """Dataset of ``spec`` -> every method's score, per (rule, split) of ``variants``.
 
-    BLAS runs single-threaded: the parallelism is over datasets, and on a shared machine a
-    multi-threaded BLAS under load is several times slower than one thread.
+    The unit of parallel work. BLAS runs single-threaded: the parallelism is over datasets, and
+    on a shared machine a multi-threaded BLAS under load is several times slower than one thread.
     A dataset that cannot be generated or regressed (the coupled replica diverging at a high
-    level, a degenerate library) gives one failed row per method, its reason in ``error``.
+    level, a degenerate library) gives one failed row per method and variant, its reason in
+    ``error``. Rows come split by split, rule by rule within a split.
     """
     methods = tuple(methods or METHOD_NAMES)
+    splits = tuple(dict.fromkeys(split for _, split in variants))
+    rows = []
     with threadpool_limits(limits=1):
         try:
-            prepared = prepare(make_dataset(spec))
+            base = _prepare_random(make_dataset(spec))
         except NlrdmError as error:
-            return [failed_score(spec, method, "", 0.0, error) for method in methods]
-        return run_methods(prepared, methods)
+            return [failed_score(spec, method, "", 0.0, error, rule, split)
+                    for rule, split in variants for method in methods]
+        for split in splits:
+            rules = tuple(rule for rule, s in variants if s == split)
+            try:
+                prepared = with_split(base, split)
+            except NlrdmError as error:
+                rows += [failed_score(spec, method, "", 0.0, error, rule, split)
+                         for rule in rules for method in methods]
+                continue
+            rows += run_methods(prepared, methods, rules)
+    return rows
+
+
+def is_default_variant(score: Score) -> bool:
+    """Whether a score's model was chosen by the equation rule on the random half split."""
+    return (score.rule, score.split) == DEFAULT_VARIANT
 
 
 def comparison_specs(seeds: Sequence[int], noise: float = 0.01,

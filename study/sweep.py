@@ -29,6 +29,7 @@ from tqdm import tqdm
 from nlrdm.errors import MissingDependencyError, OptionError
 from nlrdm.io.write import write_json
 from study.harness import (
+    DEFAULT_VARIANT,
     LIBRARIES,
     METHOD_NAMES,
     PATTERNS,
@@ -36,6 +37,7 @@ from study.harness import (
     DatasetSpec,
     Score,
     evaluate_spec,
+    is_default_variant,
     with_value,
 )
 
@@ -194,7 +196,8 @@ def run_sweeps(base: DatasetSpec, names: Sequence[str], seeds: Iterable[int],
     jobs, dask, progress
         See :func:`evaluate_specs`.
     known : dict, optional
-        Scores already computed for some specs (reused, filtered to ``methods``).
+        Scores already computed for some specs (reused, filtered to ``methods`` and to the
+        default rule and split, :data:`study.harness.DEFAULT_VARIANT`, which the sweeps use).
     """
     for name in names:
         if name not in SWEEPS:
@@ -206,13 +209,15 @@ def run_sweeps(base: DatasetSpec, names: Sequence[str], seeds: Iterable[int],
     rows = []
     for name, value, spec in points:
         for score in known[spec]:
-            if score.method in methods:
+            if score.method in methods and is_default_variant(score):
                 rows.append(SweepRow(score, name, SWEEPS[name].key, value))
     return rows
 
 
 def evaluate_specs(specs: Sequence[DatasetSpec], methods: Sequence[str], jobs: int = -1,
-                   dask: str | None = None, progress: bool = True) -> dict[DatasetSpec, list[Score]]:
+                   dask: str | None = None, progress: bool = True,
+                   variants: Sequence[tuple[str, str]] = (DEFAULT_VARIANT,)
+                   ) -> dict[DatasetSpec, list[Score]]:
     """Evaluate every spec with :func:`study.harness.evaluate_spec`, in parallel.
 
     Parameters
@@ -225,6 +230,8 @@ def evaluate_specs(specs: Sequence[DatasetSpec], methods: Sequence[str], jobs: i
         Address of a Dask scheduler (``tcp://host:8786``); used instead of joblib.
     progress : bool
         tqdm progress bar on standard error.
+    variants : sequence of (rule, split)
+        Rules and splits each dataset is scored under (:data:`study.harness.VARIANTS`).
 
     Returns
     -------
@@ -235,38 +242,42 @@ def evaluate_specs(specs: Sequence[DatasetSpec], methods: Sequence[str], jobs: i
                desc="datasets", unit="dataset")
     results = {}
     with bar:
-        for index, rows in _completed(specs, tuple(methods), jobs, dask):
+        for index, rows in _completed(specs, tuple(methods), jobs, dask, tuple(variants)):
             results[specs[index]] = rows
             bar.update()
     return results
 
 
-def _indexed(index: int, spec: DatasetSpec, methods: tuple[str, ...]) -> tuple[int, list[Score]]:
-    return index, evaluate_spec(spec, methods)
+def _indexed(index: int, spec: DatasetSpec, methods: tuple[str, ...],
+             variants: tuple[tuple[str, str], ...] = (DEFAULT_VARIANT,)
+             ) -> tuple[int, list[Score]]:
+    return index, evaluate_spec(spec, methods, variants)
 
 
 def _completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...], jobs: int,
-               dask: str | None) -> Iterable[tuple[int, list[Score]]]:
+               dask: str | None, variants: tuple[tuple[str, str], ...]
+               ) -> Iterable[tuple[int, list[Score]]]:
     if dask is not None:
-        yield from _dask_completed(specs, methods, dask)
+        yield from _dask_completed(specs, methods, dask, variants)
         return
     if jobs == 1 or len(specs) <= 1:
         for index, spec in enumerate(specs):
-            yield _indexed(index, spec, methods)
+            yield _indexed(index, spec, methods, variants)
         return
     parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
-    yield from parallel(delayed(_indexed)(i, spec, methods) for i, spec in enumerate(specs))
+    yield from parallel(delayed(_indexed)(i, spec, methods, variants)
+                        for i, spec in enumerate(specs))
 
 
-def _dask_completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...],
-                    address: str) -> Iterable[tuple[int, list[Score]]]:
+def _dask_completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...], address: str,
+                    variants: tuple[tuple[str, str], ...]) -> Iterable[tuple[int, list[Score]]]:
     try:
         from dask.distributed import Client, as_completed
     except ImportError:
         raise MissingDependencyError("running the sweeps on a Dask cluster", "dask", "dask") from None
 
     with Client(address) as client:
-        futures = [client.submit(_indexed, i, spec, methods, pure=False)
+        futures = [client.submit(_indexed, i, spec, methods, variants, pure=False)
                    for i, spec in enumerate(specs)]
         for future in as_completed(futures):
             yield future.result()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -87,3 +88,37 @@ def test_points_json_is_every_score_then_every_sweep_row_with_its_label():
     (row,) = points["sweeps"]
     assert list(row)[-4:] == ["sweep", "parameter", "value", "sweep_label"]
     assert row["sweep_label"] == "noise@replica/mode1" and row["method"] == "exhaustive"
+
+
+def _front(*simulation):
+    return tuple({"size": s, "terms": [f"t{j}" for j in range(s)], "nmse_equation": 0.1,
+                  "nmse_simulation_windowed": value, "nmse_simulation": value}
+                 for s, value in enumerate(simulation))
+
+
+def test_front_check_asks_whether_the_front_holds_a_model_of_that_size_as_good():
+    rows = [replace(_row("exhaustive", "d1", 1.0, terms=("t0",)), front=_front(2.0, 1.0, 0.4),
+                    nmse_simulation_windowed=1.0),
+            replace(_row("exhaustive", "d2", 1.0, terms=("t0",)), front=_front(2.0, 1.0, 0.9),
+                    nmse_simulation_windowed=1.0),
+            # better than the exhaustive choice; the front's size-2 model (0.4) is as good
+            replace(_row("x", "d1", 0.5, terms=("a", "b")), nmse_simulation_windowed=0.5),
+            # better, but the front's size-2 model (0.9) is not
+            replace(_row("x", "d2", 0.5, terms=("t0", "t1")), nmse_simulation_windowed=0.5)]
+    check = comparison.front_check(rows, "x")
+    assert check == {"better": 2, "front_as_good": 1, "same_as_front": 1, "better_windowed": 2,
+                     "front_as_good_windowed": 1}
+
+
+def test_variants_are_summarised_and_written_side_by_side():
+    rows = [replace(_row(method, "d1", sim), rule=rule, split=split,
+                    nmse_simulation_windowed=sim / 10, front=_front(1.0, 1.0))
+            for rule, split in (("equation", "random"), ("simulation", "blocks"))
+            for method, sim in (("exhaustive", 1.0), ("forward", 2.0))]
+    summary = comparison.summarize_variants(rows)
+    assert list(summary) == ["equation/random", "simulation/blocks"]
+    assert summary["simulation/blocks"]["ranking"][0]["method"] == "exhaustive"
+    assert summary["simulation/blocks"]["methods"]["forward"]["nmse_simulation_windowed_median"] == 0.2
+    lines = comparison._variants_markdown({"variants": summary})
+    assert "**simulation rule, block split** (`simulation/blocks`)" in lines
+    json.dumps(summary, allow_nan=False)

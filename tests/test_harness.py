@@ -165,3 +165,50 @@ def test_spec_rejects_unknown_settings():
         DatasetSpec(pattern="random")
     with pytest.raises(Exception, match="mode"):
         DatasetSpec(mode=4)
+
+
+@pytest.fixture(scope="module")
+def both_rules(prepared):
+    blocks = harness.with_split(prepared, "blocks")
+    return {split: run_methods(p, rules=("equation", "simulation"))
+            for split, p in (("random", prepared), ("blocks", blocks))}
+
+
+def test_both_rules_and_splits_score_every_method_once_per_rule(both_rules):
+    for split, scores in both_rules.items():
+        assert [(s.rule, s.method) for s in scores] == (
+            [("equation", m) for m in METHOD_NAMES] + [("simulation", m) for m in METHOD_NAMES])
+        assert {s.split for s in scores} == {split}
+        assert all(s.nmse_simulation_windowed is not None for s in scores)
+    random_hash = {s.problem_hash for s in both_rules["random"]}
+    blocks_hash = {s.problem_hash for s in both_rules["blocks"]}
+    assert len(random_hash) == len(blocks_hash) == 1 and random_hash != blocks_hash
+
+
+def test_simulation_rule_of_the_exhaustive_search_is_the_librarys_choice_by_simulation(prepared,
+                                                                                  both_rules):
+    from nlrdm.nonlinear.selection.by_simulation import choose_by_simulation
+    from nlrdm.nonlinear.selection.exhaustive import exhaustive_search
+
+    result = exhaustive_search(prepared.problem)
+    chosen, errors = choose_by_simulation(prepared.problem, result.best_per_size, prepared.shooting)
+    score = next(s for s in both_rules["random"]
+                 if s.method == "exhaustive" and s.rule == "simulation")
+    assert score.terms == chosen.terms
+    front = next(s for s in both_rules["random"] if s.method == "exhaustive").front
+    np.testing.assert_allclose([f["nmse_simulation_windowed"] for f in front], errors.nmse,
+                               rtol=1e-12)
+
+
+def test_simulation_rule_picks_the_smallest_path_model_within_tolerance_of_the_best(prepared):
+    from baselines import select_forward
+    from baselines._path import choose_by_simulation_on_path
+
+    selection = select_forward(prepared.problem)
+    path = harness.path_models(prepared, selection)
+    scores = np.where(path.errors.diverged, np.inf, path.errors.nmse)
+    best = scores.min()
+    ok = [i for i, s in enumerate(scores) if s <= best * 1.05 + 1e-4]
+    smallest = min(path.sizes[i] for i in ok)
+    assert path.sizes[path.simulation_choice] == smallest
+    assert choose_by_simulation_on_path(path.sizes, path.errors, 0) == path.simulation_choice

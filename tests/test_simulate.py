@@ -306,6 +306,32 @@ def test_batch_equals_single_simulations_and_flags_divergence():
     assert info.value.time == pytest.approx(batch.diverged_time[2], rel=1e-12)
 
 
+@pytest.mark.parametrize("names", [("p1^3", "p1*p2^2", "v1^3", "p1*v1*p2"),
+                                   ("p1^3", "sign(v1)", "v1*|v1|", "p2^3")],
+                         ids=["powers of the simulated mode", "other factors (general kernel)"])
+def test_batch_of_more_models_than_a_group_equals_the_loop_on_both_kernels(names):
+    force, coupled = coupled_response()
+    code = encode([parse_term(n) for n in names])
+    rng = np.random.default_rng(1)
+    scale = np.array([3e5, 2e5, 1e-2, 1e3])
+    coeffs = scale * rng.uniform(0.0, 1.0, (11, 4)) * (rng.uniform(size=(11, 4)) > 0.3)
+    coeffs[10, 0] = -3e7  # a softening cubic: diverges
+    c, k = np.full(11, 0.4), STIFF[0] * rng.uniform(0.9, 1.1, 11)
+    batch = simulate_equations_batch(MASS[0], c, k, code, coeffs, 1, force[:, 0], coupled.p,
+                                     coupled.v, DT, substeps=3)
+    for i in range(11):
+        try:
+            single = simulate_equation(MASS[0], c[i], k[i], code, coeffs[i], 1, force[:, 0],
+                                       coupled.p, coupled.v, DT, substeps=3)
+        except IntegrationError as error:
+            assert batch.diverged[i] and batch.diverged_time[i] == pytest.approx(error.time,
+                                                                                 rel=1e-12)
+            continue
+        assert not batch.diverged[i]
+        np.testing.assert_allclose(batch.p[i], single.p, rtol=1e-12, atol=1e-15)
+    assert batch.diverged[10] and np.all(np.isfinite(batch.p))
+
+
 def test_coupled_divergence_names_the_driving_term():
     t = np.arange(int(2 * FS)) * DT
     force = 40.0 * np.sin(2 * np.pi * 5.0 * t)[:, None]

@@ -222,6 +222,165 @@ def _equation_batch(mass, c, k, kind, state, power, param, start, factor_offset,
             diverged_time[m] = time
 
 
+@njit(cache=True)
+def _input_products(kind, state, power, param, start, r, p_in, v_in, substeps,
+                    out):  # pragma: no cover - compiled
+    """``out[q, j]``: term j's factors of the input modes (not mode ``r``) at stage point q.
+
+    Stage point ``q = 2 substeps n + i`` is the instant ``n + i / (2 substeps)`` samples, the
+    inputs interpolated linearly as in :func:`_equation_rk4` (same weights, same arithmetic).
+    """
+    n_out, n_modes = p_in.shape
+    pf, vf = np.empty(n_modes), np.empty(n_modes)
+    for q in range(out.shape[0]):
+        n, i = q // (2 * substeps), q % (2 * substeps)
+        w = (i // 2 + 0.5 * (i % 2)) / substeps
+        m1 = min(n + 1, n_out - 1)
+        for mode in range(n_modes):
+            pf[mode] = (1.0 - w) * p_in[n, mode] + w * p_in[m1, mode]
+            vf[mode] = (1.0 - w) * v_in[n, mode] + w * v_in[m1, mode]
+        for j in range(len(start) - 1):
+            value = 1.0
+            for f in range(start[j], start[j + 1]):
+                if state[f] == r:
+                    continue
+                code = kind[f]
+                x = vf[state[f]] if code in (1, 3, 4, 5) else pf[state[f]]
+                if code <= 3:
+                    y = x if code <= 1 else abs(x)
+                    for _ in range(power[f]):
+                        value *= y
+                elif code == 4:
+                    value *= (x > 0.0) - (x < 0.0)
+                elif code == 5:
+                    value *= np.tanh(x / param[f])
+                else:
+                    value *= x - param[f] * min(max(x / param[f], -1.0), 1.0)
+            out[q, j] = value
+
+
+GROUP = 8
+"""Models integrated in lockstep by one thread of :func:`_separable_batch`."""
+
+
+@njit(cache=True, parallel=True)
+def _separable_batch(mass, c, k, p_power, v_power, inputs, force_points, dense, p0, v0, n_out,
+                     dt, substeps, bound, p_out, diverged,
+                     diverged_time):  # pragma: no cover - compiled
+    """Many models of one equation whose terms are ``p_r^a v_r^b`` times input factors.
+
+    The RK4 of :func:`_equation_rk4`, step for step. The input factors and the force at every
+    stage point are computed once for all models (:func:`_input_products`), and each thread
+    integrates :data:`GROUP` models in lockstep: one model's stages form a chain of dependent
+    operations, several independent chains keep the processor busy. ``dense`` (n_models,
+    n_terms) holds zeros for absent terms; adding their zero products leaves every sum as the
+    loop's sum over the active terms, in the same order.
+    """
+    h = dt / substeps
+    width = 2 * substeps
+    n_models, n_terms = dense.shape
+    max_p, max_v = p_power.max() if n_terms else 0, v_power.max() if n_terms else 0
+    n_groups = (n_models + GROUP - 1) // GROUP
+    for group in prange(n_groups):
+        first = group * GROUP
+        size = min(GROUP, n_models - first)
+        coef = np.zeros((n_terms, GROUP))
+        cg, kg = np.zeros(GROUP), np.zeros(GROUP)
+        for g in range(size):
+            coef[:, g] = dense[first + g]
+            cg[g], kg[g] = c[first + g], k[first + g]
+        pw, vw = np.ones((max_p + 1, GROUP)), np.ones((max_v + 1, GROUP))
+        ka = np.zeros((4, GROUP))
+        p, v = np.full(GROUP, p0), np.full(GROUP, v0)
+        ps, vs, restoring = np.empty(GROUP), np.empty(GROUP), np.empty(GROUP)
+        alive = np.zeros(GROUP, dtype=np.bool_)
+        alive[:size] = True
+        q = 0
+        for n in range(n_out):
+            last_sample = n == n_out - 1
+            for j in range(1 if last_sample else substeps):
+                for s in range(1 if last_sample else 4):
+                    for g in range(GROUP):
+                        if s == 0:
+                            ps[g], vs[g] = p[g], v[g]
+                        elif s == 1:
+                            ps[g], vs[g] = p[g] + 0.5 * h * v[g], v[g] + 0.5 * h * ka[0, g]
+                        elif s == 2:
+                            ps[g] = p[g] + 0.5 * h * v[g] + 0.25 * h * h * ka[0, g]
+                            vs[g] = v[g] + 0.5 * h * ka[1, g]
+                        else:
+                            ps[g] = p[g] + h * v[g] + 0.5 * h * h * ka[1, g]
+                            vs[g] = v[g] + h * ka[2, g]
+                    q = width * n + 2 * j + (0, 1, 1, 2)[s]
+                    for a in range(1, max_p + 1):
+                        for g in range(GROUP):
+                            pw[a, g] = pw[a - 1, g] * ps[g]
+                    for b in range(1, max_v + 1):
+                        for g in range(GROUP):
+                            vw[b, g] = vw[b - 1, g] * vs[g]
+                    restoring[:] = 0.0
+                    for t in range(n_terms):
+                        x = inputs[q, t]
+                        a, b = p_power[t], v_power[t]
+                        for g in range(GROUP):
+                            restoring[g] += coef[t, g] * (pw[a, g] * x * vw[b, g])
+                    f = force_points[q]
+                    for g in range(GROUP):
+                        ka[s, g] = (f - cg[g] * vs[g] - kg[g] * ps[g] - restoring[g]) / mass
+                if j == 0:
+                    for g in range(size):
+                        if alive[g]:
+                            p_out[first + g, n] = p[g]
+                if last_sample:
+                    break
+                for g in range(GROUP):
+                    p[g] = p[g] + h * v[g] + h * h / 6.0 * (ka[0, g] + ka[1, g] + ka[2, g])
+                    v[g] = v[g] + h / 6.0 * (ka[0, g] + 2.0 * ka[1, g] + 2.0 * ka[2, g] + ka[3, g])
+                for g in range(size):
+                    if alive[g] and not (abs(p[g]) <= bound and abs(v[g]) <= bound):
+                        alive[g] = False
+                        p_out[first + g, n + 1:] = p_out[first + g, n]
+                        diverged[first + g] = True
+                        diverged_time[first + g] = (n + (j + 1.0) / substeps) * dt
+                        # a diverged model is frozen at a bounded state, so it stays finite
+                        p[g], v[g] = 0.0, 0.0
+                        coef[:, g] = 0.0
+
+
+def _separable_powers(code: TermCode, r: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Powers of ``p_r`` and ``v_r`` in each term, or None if a factor of mode r is not a power."""
+    on_r = code.state == r
+    if np.any(on_r & (code.kind > 1)):
+        return None
+    term = np.repeat(np.arange(code.n_terms), np.diff(code.start))
+    p_power, v_power = np.zeros(code.n_terms, np.int64), np.zeros(code.n_terms, np.int64)
+    np.add.at(p_power, term[on_r & (code.kind == 0)], code.power[on_r & (code.kind == 0)])
+    np.add.at(v_power, term[on_r & (code.kind == 1)], code.power[on_r & (code.kind == 1)])
+    return p_power, v_power
+
+
+def _batch_separable(mass, c, k, code, coeffs, r, force, p_in, v_in, dt, substeps, bound,
+                     powers) -> BatchResponse:
+    """:func:`simulate_equations_batch` by :func:`_separable_batch` (terms checked separable)."""
+    n_out = force.size
+    n_points = 2 * substeps * (n_out - 1) + 1
+    inputs = np.empty((n_points, code.n_terms))
+    _input_products(code.kind, code.state, code.power, code.param, code.start, r, p_in, v_in,
+                    substeps, inputs)
+    weight = (np.arange(n_points) % (2 * substeps)) / (2.0 * substeps)
+    sample = np.arange(n_points) // (2 * substeps)
+    following = np.minimum(sample + 1, n_out - 1)
+    force_points = (1.0 - weight) * force[sample] + weight * force[following]
+    n_models = coeffs.shape[0]
+    p_out = np.empty((n_models, n_out))
+    diverged = np.zeros(n_models, dtype=bool)
+    diverged_time = np.full(n_models, np.inf)
+    _separable_batch(mass, c, k, *powers, inputs, force_points, np.ascontiguousarray(coeffs),
+                     p_in[0, r], v_in[0, r], n_out, dt, substeps, bound, p_out, diverged,
+                     diverged_time)
+    return BatchResponse(p_out, diverged, diverged_time)
+
+
 def simulate_modal(mass: ArrayLike, c: ArrayLike, k: ArrayLike, code: TermCode,
                    coeffs: ArrayLike, force: ArrayLike, dt: float, p0: ArrayLike | None = None,
                    v0: ArrayLike | None = None, substeps: int = 4, bound: float = 1e6,
@@ -346,7 +505,10 @@ def simulate_equations_batch(mass: float, c: ArrayLike, k: ArrayLike, code: Term
 
     Each model has its own ``c``, ``k`` and term coefficients (zeros for terms it lacks, which
     cost nothing); diverged models are flagged, not raised, so that a ranking by simulation
-    error can put them last.
+    error can put them last. When every factor of the simulated mode is a power of ``p_r`` or
+    ``v_r`` (the polynomial libraries), the factors of the input modes and the force are computed
+    once at every RK4 stage point for all models, which leaves one product per term and stage;
+    the answers equal the loop's up to the order of the factors' products (round-off).
 
     Parameters
     ----------
@@ -370,6 +532,10 @@ def simulate_equations_batch(mass: float, c: ArrayLike, k: ArrayLike, code: Term
     coeffs = _coefficients(coeffs, code, (max(coeffs.shape[0], 1), code.n_terms), p_in.shape[1])
     n_models = coeffs.shape[0]
     c, k = (np.broadcast_to(np.asarray(x, dtype=float), (n_models,)).copy() for x in (c, k))
+    powers = _separable_powers(code, r)
+    if powers is not None:
+        return _batch_separable(mass, c, k, code, coeffs, r, force, p_in, v_in, dt, substeps,
+                                bound, powers)
     flat, factor_offset, term_offset = flat_codes(code, coeffs)
     p_out = np.empty((n_models, force.size))
     diverged = np.zeros(n_models, dtype=bool)
