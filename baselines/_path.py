@@ -13,7 +13,7 @@ exactly as the exhaustive search's front is.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from time import perf_counter
 
 import numpy as np
@@ -215,10 +215,11 @@ def path_errors(problem: RegressionProblem,
         k[i] = coefficients[problem.forced_names.index("k")]
         coeffs[i, list(columns)] = coefficients[n_forced:]
     if not models:
-        return WindowedError(nmse=np.zeros(0), diverged=np.zeros(0, dtype=bool), n_windows=0)
+        return WindowedError(nmse=np.zeros(0), diverged=np.zeros(0, dtype=bool), n_windows=0,
+                             offsets=np.zeros((0, 0, data.p_inputs.shape[1])))
     errors = models_errors(data, problem.names, c, k, coeffs)
-    return WindowedError(nmse=np.where(missing, np.inf, errors.nmse),
-                         diverged=errors.diverged | missing, n_windows=errors.n_windows)
+    return replace(errors, nmse=np.where(missing, np.inf, errors.nmse),
+                   diverged=errors.diverged | missing)
 
 
 def choose_by_simulation_on_path(sizes: Sequence[int], errors: WindowedError, fallback: int,

@@ -520,10 +520,13 @@ class _WindowedCache:
         fresh = path_errors(problem, [models[i] for i in todo], data)
         self.seconds += perf_counter() - start
         for j, i in enumerate(todo):
-            self.scores[supports[i]] = (float(fresh.nmse[j]), bool(fresh.diverged[j]))
-        nmse = np.array([self.scores[c][0] for c in supports])
-        diverged = np.array([self.scores[c][1] for c in supports], dtype=bool)
-        return WindowedError(nmse=nmse, diverged=diverged, n_windows=data.windows.n_windows)
+            self.scores[supports[i]] = (float(fresh.nmse[j]), bool(fresh.diverged[j]),
+                                        fresh.offsets[j])
+        kept = [self.scores[columns] for columns in supports]
+        return WindowedError(nmse=np.array([x[0] for x in kept]),
+                             diverged=np.array([x[1] for x in kept], dtype=bool),
+                             n_windows=data.windows.n_windows,
+                             offsets=np.array([x[2] for x in kept]))
 
 
 def path_models(prepared: Prepared, selection: Selection, whole: bool = True,

@@ -71,7 +71,7 @@ def test_points_are_every_value_times_every_seed():
 def test_shared_points_are_evaluated_once(monkeypatch):
     calls = []
 
-    def fake(spec, methods):
+    def fake(spec, methods, variants=()):
         calls.append(spec)
         return [failed_score(spec, m, "", 0.0, OptionError("not run")) for m in methods]
 
