@@ -44,7 +44,7 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     texts, results = {}, {}
     with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
-        compared = pool.submit(comparison.section, out, quick)
+        compared = pool.submit(_comparison_section, out, quick)
         for name, run in (("rig", lambda: rig_report.section(out)),
                           ("linear_stage", lambda: linear_stage.section(out, quick=quick)),
                           ("identification", lambda: identification.section(
@@ -70,6 +70,20 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
     _write_text(out / "REPORT.md", text + "\n")
     write_json(out / "results.json", numbers)
     return out / "REPORT.md"
+
+
+def _comparison_section(out: Path, quick: bool) -> tuple[str, dict]:
+    """The comparison section, its joblib workers stopped before it returns.
+
+    Idle workers otherwise live on for joblib's idle timeout (300 s), and the process that ran
+    the section waits for them before it can exit.
+    """
+    from joblib.externals.loky import get_reusable_executor
+
+    try:
+        return comparison.section(out, quick=quick)
+    finally:
+        get_reusable_executor().shutdown(wait=True)
 
 
 def _write_text(path: Path, text: str) -> None:
