@@ -580,13 +580,30 @@ def _trust(results: dict) -> list[str]:
     poor = [n for n, g in results["datasets"].items()
             if all((a["nmse_simulation_median"] or np.inf) > 5.0 for a in g["methods"].values())]
     leads = sum(p == 1 for p in places)
-    advice = (f"The exhaustive search leads under {leads} of the {len(places)} rules and splits"
-              if leads else "The exhaustive search leads under none of the rules and splits")
-    advice += (f" (its place: {', '.join(f'{label} {p}' for label, p in zip(variants, places))}). "
-               "Its front holds every path's model of a size whenever it is the best by equation "
-               "error, so an engineer who wants one model should take the exhaustive front and "
-               "choose along it by the score the model will be used for; a path method is a check, "
-               "not a substitute: where it disagrees, simulate both.")
+    leaders = sorted({v["ranking"][0]["method"] for v in variants.values()})
+    spreads = [max(e["mean_rank"] for e in v["ranking"] if e["method"] in SWEEP_METHODS)
+               - min(e["mean_rank"] for e in v["ranking"] if e["method"] in SWEEP_METHODS)
+               for v in variants.values()]
+    last = sorted({v["ranking"][-1]["method"] for v in variants.values()})
+    windowed = [a["nmse_simulation_windowed_median"] for v in variants.values()
+                for m, a in v["methods"].items()
+                if m in SWEEP_METHODS and a["nmse_simulation_windowed_median"] is not None]
+    ratio = max(windowed) / min(windowed) if windowed and min(windowed) > 0 else float("inf")
+    advice = (f"Which to trust: the exhaustive search leads under {leads} of the {len(places)} "
+              f"rules and splits (its place: "
+              f"{', '.join(f'{label} {p}' for label, p in zip(variants, places))}); the leader "
+              f"changes with the rule and the split ({', '.join(leaders)}), and the mean ranks of "
+              f"the methods that choose on the shared problem lie within {max(spreads):.2f} of "
+              "each other, while the median windowed NMSE of their models differ by a factor "
+              f"{ratio:.2f} at most. On these data no such method is reliably better than "
+              "another: where they differ it is mostly in the size the rule picks (front check "
+              "above), so an engineer "
+              "should take the model of any of them, and simulate the candidates of neighbouring "
+              "sizes over the whole record before using one to predict.")
+    if len(last) == 1:
+        advice += (f" {last[0]} ranks last under every rule and split: a pipeline of its own "
+                   "(its differentiation, its thresholds on every column, c included) is the one "
+                   "not to trust.")
     if poor:
         advice += (f" No model should be trusted for simulation on {', '.join(poor)}: every method "
                    "simulates above 5 % there while its equation error is small, so a good equation "
