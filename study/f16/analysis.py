@@ -16,6 +16,7 @@ import scipy.signal
 
 from baselines import METHODS
 from nlrdm.errors import IdentificationError
+from nlrdm.linear.tracking import Tracks
 from nlrdm.nonlinear.states import modal_states
 from study.f16.coordinate import ModalFilter, choose_filter, end_leakage, passage_window, torsion_record
 from study.f16.data import ESTIMATION_LEVELS, LEVELS, TEST_LEVELS, decimate, load_level
@@ -49,6 +50,7 @@ class F16Result:
 
     modal: dict
     levels: list[dict]
+    tracks: dict[str, Tracks]
     data: TorsionData
     filters: tuple[ModalFilter, ...]
     coordinate_fit: dict
@@ -136,7 +138,8 @@ def analyse(folder: str | Path) -> F16Result:
     narx = [s for s in compare(folder, "sweep", NarxSettings()) if s.kind == "simulation"]
     scores["sysidentpy_narx"] = {s.level: s for s in narx if s.method == "narx"}
     scores["sysidentpy_arx"] = {s.level: s for s in narx if s.method == "arx"}
-    return F16Result(modal=_modal_json(model), levels=track_levels(folder), data=data,
+    tracks = track_levels(folder)
+    return F16Result(modal=_modal_json(model), levels=level_rows(tracks), tracks=tracks, data=data,
                      filters=filters, coordinate_fit=fit, ends=ends, rungs=rungs, scores=scores, nmse=nmse,
                      physics=physics(data, rungs[-1]), failed=failed, anchor=anchor)
 
@@ -216,14 +219,19 @@ def physics(data: TorsionData, rung: Rung) -> list[dict]:
     return rows
 
 
-def track_levels(folder: str | Path) -> list[dict]:
-    """Each level's linear modes (sweep and multisine), tracked by the linear stage
-    (:func:`nlrdm.linear.tracking.track_records`); a mode not found at a level is left out."""
+def track_levels(folder: str | Path) -> dict[str, Tracks]:
+    """Each excitation's modes tracked over the levels by the linear stage
+    (:func:`nlrdm.linear.tracking.track_records`)."""
     from nlrdm.linear.tracking import track_records
 
+    return {excitation: track_records([load_level(folder, excitation, level) for level in LEVELS])
+            for excitation in ("sweep", "multisine")}
+
+
+def level_rows(by_excitation: Mapping[str, Tracks]) -> list[dict]:
+    """The JSON ``levels``: each level's modes; a mode not found at a level is left out."""
     rows = []
-    for excitation in ("sweep", "multisine"):
-        tracks = track_records([load_level(folder, excitation, level) for level in LEVELS])
+    for excitation, tracks in by_excitation.items():
         for i, force in enumerate(tracks.level):  # ascending force: level i + 1
             found = np.isfinite(tracks.freq_hz[:, i])
             rows.append({"excitation": excitation, "level": i + 1, "force_n": float(force),

@@ -10,6 +10,7 @@ import numpy as np
 from nlrdm.errors import RecordError
 from study.f16.analysis import analyse
 from study.f16.data import DATA_ENV, find_data
+from study.f16.linear import linear_part
 from study.f16.summary import equation_text, figures, format_result
 
 TITLE = "## Real data: the F-16 ground vibration test"
@@ -24,6 +25,7 @@ def section(out_dir: Path, data: str | os.PathLike | None = None) -> tuple[str, 
                           "(Noël and Schoukens 2017, nonlinearbenchmark.org); pass `--data DIR` or "
                           f"set `{DATA_ENV}`.", ""]), None
     result = analyse(folder)
+    linear, linear_figures = linear_part(Path(folder), result.tracks, Path(out_dir))
     drawn = figures(result, Path(out_dir))
     payload = result.to_dict()
     coordinate = payload["torsion"]["coordinate"]
@@ -34,6 +36,8 @@ def section(out_dir: Path, data: str | os.PathLike | None = None) -> tuple[str, 
             "is tested on levels 2, 4, 6, which choose nothing. Records are decimated 400 → 100 Hz (the "
             "torsion at 7.3 Hz and its third harmonic lie far below 50 Hz); every simulation is "
             "scored at 50 Hz, the rate of the sysidentpy NARX peer.", "",
+            *linear,
+            " ".join(f"![{p.stem}]({p.name})" for p in linear_figures), "",
             f"**Torsion coordinate.** No appropriation is possible, and the three shapes are nearly "
             f"collinear. The coordinate is a band-limited modal filter: the pseudo-inverse of modes "
             f"{coordinate['kept']} of the level-3 linear modal model, then the filter G of the "
