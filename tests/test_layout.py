@@ -26,7 +26,8 @@ STAGES = (
 )
 """Stages in pipeline order: a module may import its own stage and earlier ones only."""
 
-OUTSIDE = ("study", "baselines", "sklearn", "statsmodels", "pysindy", "joblib", "tqdm", "dask")
+OUTSIDE = ("study", "baselines", "sklearn", "statsmodels", "pysindy", "joblib", "tqdm", "dask", "sysidentpy",
+           "mlxtend", "threadpoolctl")
 """What the method itself never imports (the study's and the baselines' world)."""
 
 
