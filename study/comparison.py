@@ -18,6 +18,7 @@ import numpy as np
 from scipy.stats import rankdata
 
 from nlrdm.io.write import write_json
+from nlrdm.plotting.files import save_figure
 from study.harness import (
     METHOD_NAMES,
     NONLINEAR_MODES,
@@ -373,8 +374,7 @@ def plot_overview(rows: Sequence[Score], path: Path) -> str:
         axes[i, 0].set_ylabel("simulation NMSE (%)")
     figure.suptitle("Validation simulation NMSE per method (dots: seeds; bar: median; "
                     "x at the top: unstable)")
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save_figure(figure, path, dpi=110, tight=False)
     return ("Validation simulation NMSE of every method on both rigs and the three nonlinear "
             "modes; crosses at the top mark models that diverged in simulation.")
 

@@ -26,6 +26,7 @@ from nlrdm.linear.modal import ModalModel, modal_model_from_frf
 from nlrdm.linear.polymax import Stabilization, stabilization_diagram
 from nlrdm.linear.signals import apply_pattern, burst_random, stepped_sine, stepped_sine_schedule
 from nlrdm.linear.stepped import SteppedResponse, harmonic_fit, jump_frequencies, stepped_response
+from nlrdm.plotting.files import save_figure
 from study.rigs.wing import WingRig, wing_rig
 
 STORE1_LATERAL = 7   # sensor index of store 1's lateral accelerometer (Figs. 9-10)
@@ -348,10 +349,7 @@ def plot_decay(decays: dict, path: Path) -> Path:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def section(out_dir: str | Path, quick: bool = False) -> tuple[str, dict]:

@@ -7,6 +7,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from nlrdm.plotting.files import save_figure
 from study.rigs.burst import appropriated_burst
 from study.rigs.wing import WingRig, wing_rig
 from study.rigs.wing_fe import TABLE1_FREQ_HZ, TABLE1_MODAL_MASS, TABLE1_ZETA
@@ -45,10 +46,7 @@ def plot_mode_shapes(rig: WingRig, path: Path) -> Path:
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("span position from mid-span (m)")
     figure.suptitle("virtual wing rig: first five flexible mode shapes at the sensors")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path, dpi=100)
 
 
 def plot_burst(rig: WingRig, path: Path) -> Path:
@@ -70,10 +68,7 @@ def plot_burst(rig: WingRig, path: Path) -> Path:
     bottom.set_ylabel("acceleration (m/s²)")
     bottom.set_xlabel("time (s)")
     bottom.legend(loc="upper right")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path, dpi=100)
 
 
 def section(out_dir: Path) -> tuple[str, dict]:

@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from nlrdm.errors import MissingDependencyError, OptionError
 from nlrdm.io.write import write_json
+from nlrdm.plotting.files import save_figure
 from study.harness import (
     DEFAULT_VARIANT,
     LIBRARIES,
@@ -343,8 +344,7 @@ def plot_sweep(rows: Sequence[SweepRow], sweep: Sweep, path: Path, methods: Sequ
     axes.flat[0].legend(fontsize=8)
     n_seeds = len({row.score.settings["seed"] for row in rows})
     figure.suptitle(f"sweep '{sweep.name}': median over {n_seeds} seeds, band = interquartile range")
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save_figure(figure, path, dpi=110, tight=False)
 
 
 def _positions(values: Sequence, scale: str, index: int, count: int) -> np.ndarray:

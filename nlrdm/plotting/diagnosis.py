@@ -16,17 +16,14 @@ import numpy as np
 from nlrdm.diagnosis.ladder import Rung
 from nlrdm.diagnosis.residuals import Comparison
 from nlrdm.diagnosis.suspects import RULE_RELATIVE, DiagnosisReport
+from nlrdm.plotting.files import save_figure
 
 _PHASE_COLOURS = {"ramp-up": "tab:green", "steady": "tab:orange", "decay": "tab:blue"}
 _MAP_BINS = 24
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def response_figure(c: Comparison, path: Path, mode: int) -> Path:

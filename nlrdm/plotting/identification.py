@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from nlrdm.nonlinear.identify import Identification
+from nlrdm.plotting.files import save_figure
 
 
 def restoring_forces(result: Identification) -> tuple[np.ndarray, np.ndarray]:
@@ -93,8 +94,4 @@ def plot_fit_against_terms(results: Mapping[str, Identification], path: str | Pa
 
 
 def _save(figure: plt.Figure, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path, dpi=110, tight=False)

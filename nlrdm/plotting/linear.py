@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING
 import matplotlib.pyplot as plt
 import numpy as np
 
+from nlrdm.plotting.files import save_figure
+
 if TYPE_CHECKING:
     from nlrdm.linear.modal import ModalAnalysis
     from nlrdm.linear.tracking import Tracks
@@ -49,11 +51,8 @@ def stabilization_figure(analysis: ModalAnalysis, folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(11, 5.5))
     plot_stabilization(ax, analysis)
-    fig.tight_layout()
     path = folder / "stabilization.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)
 
 
 def tracking_figure(tracks: Tracks, path: Path, title: str = "") -> Path:
@@ -73,7 +72,4 @@ def tracking_figure(tracks: Tracks, path: Path, title: str = "") -> Path:
         ax.grid(True, lw=0.4)
     axes[0].legend(fontsize=7)
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)

@@ -12,6 +12,7 @@ import numpy as np
 from nlrdm.linear.excitation import estimate_frf
 from nlrdm.linear.modal import ModalAnalysis, analyse_modal
 from nlrdm.linear.tracking import Tracks
+from nlrdm.plotting.files import save_figure
 from nlrdm.plotting.linear import plot_stabilization, tracking_figure
 from study.f16.data import LEVELS, load_level
 
@@ -74,8 +75,4 @@ def _frfs_by_level(folder: Path, path: Path) -> Path:
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)

@@ -9,6 +9,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from nlrdm.plotting.files import save_figure
 from study.f16.analysis import F16Result
 from study.f16.data import TEST_LEVELS
 from study.f16.sensors import simulate_sensors
@@ -67,10 +68,7 @@ def response_figure(result: F16Result, path: Path, level: int = TEST_LEVELS[1]) 
     axes[0].set_title(f"F-16 sweep level {level} (held out): sensor 2, simulated from the force")
     axes[1].set_title("zoom: 4 s around the measured peak of the torsion passage")
     axes[0].legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def ladder_figure(result: F16Result, path: Path) -> Path:
@@ -92,10 +90,7 @@ def ladder_figure(result: F16Result, path: Path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("diagnosis ladder, scored on held-out levels 2, 4, 6")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def figures(result: F16Result, folder: Path) -> list[Path]:
