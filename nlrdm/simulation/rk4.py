@@ -481,8 +481,7 @@ def simulate_equation(mass: float, c: float, k: float, code: TermCode, coeffs: A
     IntegrationError
         If the response leaves ``bound``: time, amplitude and the largest terms there.
     """
-    force, p_in, v_in, r = _equation_inputs(force, p_inputs, v_inputs, mode, dt, substeps)
-    mass = float(_positive(np.array([mass], dtype=float), "mass")[0])
+    mass, force, p_in, v_in, r = equation_inputs(mass, force, p_inputs, v_inputs, mode, dt, substeps)
     coeffs = _coefficients(coeffs, code, (code.n_terms,), p_in.shape[1])
     keep = coeffs != 0.0
     out = [np.empty(force.size) for _ in range(3)]
@@ -526,8 +525,7 @@ def simulate_equations_batch(mass: float, c: ArrayLike, k: ArrayLike, code: Term
     -------
     BatchResponse
     """
-    force, p_in, v_in, r = _equation_inputs(force, p_inputs, v_inputs, mode, dt, substeps)
-    mass = float(_positive(np.array([mass], dtype=float), "mass")[0])
+    mass, force, p_in, v_in, r = equation_inputs(mass, force, p_inputs, v_inputs, mode, dt, substeps)
     coeffs = np.atleast_2d(np.asarray(coeffs, dtype=float))
     coeffs = _coefficients(coeffs, code, (max(coeffs.shape[0], 1), code.n_terms), p_in.shape[1])
     n_models = coeffs.shape[0]
@@ -581,8 +579,12 @@ def _coefficients(coeffs: ArrayLike, code: TermCode, shape: tuple[int, ...],
     return coeffs
 
 
-def _equation_inputs(force: ArrayLike, p_inputs: ArrayLike, v_inputs: ArrayLike, mode: int,
-                     dt: float, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def equation_inputs(mass: float, force: ArrayLike, p_inputs: ArrayLike, v_inputs: ArrayLike,
+                    mode: int, dt: float, substeps: int
+                    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Checked inputs of one modal equation's integration: mass, force (N,), the measured
+    p and v (N, R) and the 0-based mode; the step checked too."""
+    mass = float(_positive(np.array([mass], dtype=float), "mass")[0])
     step_size(dt, substeps)
     force = _float_array(force, 1, "force")
     p_in, v_in = _float_array(p_inputs, 2, "p_inputs"), _float_array(v_inputs, 2, "v_inputs")
@@ -591,7 +593,7 @@ def _equation_inputs(force: ArrayLike, p_inputs: ArrayLike, v_inputs: ArrayLike,
                           f"{v_in.shape}")
     if not 1 <= mode <= p_in.shape[1]:
         raise OptionError(f"mode {mode} is not among modes 1..{p_in.shape[1]}")
-    return force, p_in, v_in, mode - 1
+    return mass, force, p_in, v_in, mode - 1
 
 
 def _terms_at(code: TermCode, p: np.ndarray, v: np.ndarray) -> np.ndarray:

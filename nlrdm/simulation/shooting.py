@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 from nlrdm.errors import OptionError
 from nlrdm.metrics import nmse_from_sse
 from nlrdm.model.terms import KINDS, TermCode, slider_positions
-from nlrdm.simulation.rk4 import _equation_inputs, _equation_rk4, _positive, flat_codes
+from nlrdm.simulation.rk4 import _equation_rk4, equation_inputs, flat_codes
 from nlrdm.simulation.stepping import OK
 
 DEFAULT_CYCLES = 3.0
@@ -302,8 +302,7 @@ def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coe
     -------
     WindowedError
     """
-    force, p_in, v_in, r = _equation_inputs(force, p_inputs, v_inputs, mode, dt, substeps)
-    mass = float(_positive(np.array([mass], dtype=float), "mass")[0])
+    mass, force, p_in, v_in, r = equation_inputs(mass, force, p_inputs, v_inputs, mode, dt, substeps)
     coeffs = np.atleast_2d(np.asarray(coeffs, dtype=float))
     if coeffs.shape[1] != code.n_terms or not np.all(np.isfinite(coeffs)):
         raise OptionError(f"coeffs must be finite with {code.n_terms} columns, got {coeffs.shape}")
