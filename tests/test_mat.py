@@ -66,6 +66,39 @@ def test_v73_without_h5py_names_the_extra(tmp_path, monkeypatch):
         read_record(path)
 
 
+def _write_v73(path, variables):
+    """A file laid out as MATLAB writes v7.3: a 512-byte userblock whose text starts with
+    'MATLAB 7.3', and each (rows, columns) variable stored column-major, i.e. transposed in HDF5."""
+    import h5py  # the [mat73] extra, part of [test]
+
+    with h5py.File(path, "w", userblock_size=512) as handle:
+        for name, value in variables.items():
+            handle.create_dataset(name, data=np.asarray(value).T).attrs["MATLAB_class"] = b"double"
+    header = b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Tue Dec 15 2026 HDF5 schema 1.00 ."
+    with open(path, "r+b") as handle:
+        handle.write(header.ljust(116, b" "))
+
+
+def test_v73_file_reads_the_same_record_as_its_v5_copy(tmp_path):
+    force, accel, volt = signals()
+    content = {"Force": force.T, "Acceleration": accel.T, "Voltage": volt.T,
+               "Fs": np.array([[FS]])}
+    scipy.io.savemat(tmp_path / "v5.mat", content)
+    _write_v73(tmp_path / "v73.mat", content)
+    v5, v73 = read_record(tmp_path / "v5.mat"), read_record(tmp_path / "v73.mat")
+    for name in ("t", "force", "accel", "reference", "shaker_sensor"):
+        np.testing.assert_array_equal(getattr(v73, name), getattr(v5, name))
+    np.testing.assert_array_equal(v73.accel, accel)
+
+
+def test_v73_header_on_a_file_that_is_not_hdf5_is_one_line(tmp_path):
+    path = tmp_path / "fake73.mat"
+    path.write_bytes(b"MATLAB 7.3 MAT-file" + bytes(600))
+    with pytest.raises(RecordError, match="not a readable v7.3 .mat file") as err:
+        read_record(path)
+    assert "\n" not in str(err.value)
+
+
 def test_garbage_and_bad_options(tmp_path):
     path = tmp_path / "junk.mat"
     path.write_bytes(b"not a mat file at all" * 10)
