@@ -73,9 +73,14 @@ def _parser() -> argparse.ArgumentParser:
     identify.add_argument("--modes", type=_mode_list, help="retained nonlinear modes, e.g. 1,2,3")
     identify.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                           help="integration band (Hz)")
-    identify.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"),
-                          help="fit window (s): first and last fitted times, for a response that "
-                          "does not decay (a sweep's passage through resonance)")
+    window = identify.add_mutually_exclusive_group()
+    window.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"),
+                        help="fit window (s): first and last fitted times, for a response that "
+                        "does not decay (a sweep's passage through resonance)")
+    window.add_argument("--free-decay", action="store_true",
+                        help="fit the free decay alone, from where the appropriated force ends "
+                             "(several records: the latest end): damping free of whatever follows "
+                             "the force (transform leakage, unretained modes)")
     identify.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help="seed of the random half split")
     identify.add_argument("--split", default="random", choices=SPLITS,
                           help="validation samples: random half (the paper's) or contiguous blocks")
@@ -284,6 +289,7 @@ def _load_modal_model(path: str) -> ModalModel:
 
 def _identify(args: argparse.Namespace) -> str:
     from nlrdm.nonlinear.identify import identify
+    from nlrdm.nonlinear.states import free_decay_start
 
     inputs = [*args.records] + ([args.modal] if args.modal else [])
     if args.out:
@@ -291,6 +297,8 @@ def _identify(args: argparse.Namespace) -> str:
     records = [_identified_record(path, args.modal, args.mode, _read_options(args))
                for path in args.records]
     start, stop = args.window or (None, None)
+    if args.free_decay:
+        start = max(free_decay_start(record) for record in records)
     result = identify(records, library=args.library, add=args.add, modes=args.modes,
                       seed=args.seed, band_hz=tuple(args.band) if args.band else None,
                       split=args.split, select=args.select, start=start, stop=stop)

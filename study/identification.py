@@ -9,16 +9,18 @@ import numpy as np
 
 from nlrdm.linear.modal import ModalModel
 from nlrdm.model.equation import ExtendedModalModel, ModalEquation
-from nlrdm.nonlinear.identify import Identification, identify, simulation_scores
+from nlrdm.model.terms import parse_term
+from nlrdm.nonlinear.identify import Identification, identify, regression_problem, simulation_scores
 from nlrdm.nonlinear.library import build_library, library_effects
-from nlrdm.nonlinear.regression import Selection
+from nlrdm.nonlinear.regression import Selection, lstsq_scaled
+from nlrdm.nonlinear.states import free_decay_start
 from nlrdm.nonlinear.transform import to_modal
 from nlrdm.plotting.identification import plot_fit_against_terms, plot_restoring_surface
 from nlrdm.records import ModalRecord
 from study.rigs import NONLINEAR_MODES
 from study.rigs.burst import BurstTest, Rig, appropriated_burst, rig_name
 from study.rigs.replica import replica_rig
-from study.rigs.wing import RigModes, wing_rig
+from study.rigs.wing import RigModes, WingRig, wing_rig
 
 NOISE = 0.005
 SEED = 0
@@ -209,15 +211,19 @@ def section(out_dir: Path, quick: bool = False, wing_modal: ModalModel | None = 
              "other modes as inputs, can score tens of percent. The equation error has no such drift, "
              "which is why the search ranks by it.", ""]
     numbers: dict = {}
+    runs = {}
     for name, library, retained, title in RUNS:
         run = identify_rig(rigs[name], library=library, retained=retained, linear=linear[name])
+        runs[f"{name}/{library}"] = run
         parts += _run_text(run, title, out_dir, surfaces=library != "cubic" or name == "replica")
         numbers[f"{name}/{library}"] = {
             mode: {"equation": r.equation.to_dict(), "truth": run.truth[mode],
                    "burst": {"kind": run.tests[mode].kind, "level_N": run.tests[mode].level,
                              "freq_hz": list(run.tests[mode].freq_hz)}}
             for mode, r in run.results.items()}
-    return "\n".join(parts), numbers
+    text, numbers["damping_mode1"] = damping_mode1(runs["wing/quadratic+cubic"], runs["wing/cubic"],
+                                                   rigs["wing"])
+    return "\n".join(parts + text), numbers
 
 
 def relative_errors(equation: ModalEquation, truth: dict[str, float]) -> dict[str, float]:
@@ -225,3 +231,203 @@ def relative_errors(equation: ModalEquation, truth: dict[str, float]) -> dict[st
     found = {"c": equation.c, "k": equation.k, **equation.terms}
     return {name: float(value / truth[name] - 1.0) for name, value in found.items()
             if truth.get(name) and np.isfinite(value)}
+
+
+# --- mode-1 damping of the wing: what biases it and how to get it right ------------------------
+
+#: Relative error of c the mode-1 damping should meet (issue 13).
+DAMPING_TARGET = 0.05
+
+
+def refit_linear(record: ModalRecord, states, names: list[str], lo: float, hi: float,
+                 fixed: dict[str, float] | None = None, seed: int = SEED) -> tuple[float, float]:
+    """``c`` and ``k`` of Eq. 10 with the terms ``names``, refitted on the training samples in [lo, hi).
+
+    The record's states, band filter and seeded random half split are those of the identification;
+    only the fitted instants change. With ``fixed`` the nonlinear coefficients are held at those
+    values (their part subtracted from the target) and only ``c`` and ``k`` are fitted.
+    """
+    terms = [parse_term(n) for n in names]
+    problem = regression_problem(record, states, terms, seed)
+    times = record.t[states.window]
+    rows = problem.train[(times[problem.train] >= lo) & (times[problem.train] < hi)]
+    y = problem.y[rows]
+    if fixed is None:
+        design = problem.design(tuple(range(len(names))), rows)
+    else:
+        y = y - problem.theta[rows] @ np.array([fixed[n] for n in names])
+        design = problem.forced[rows]
+    coefficients = lstsq_scaled(design, y, (*problem.forced_names, *names)[:design.shape[1]])
+    return float(coefficients[0]), float(coefficients[1])
+
+
+def transformed_response(rig: WingRig, linear: ModalModel | RigModes, pattern: np.ndarray,
+                         mode: int = 1) -> dict:
+    """What the modal transform makes of the LINEAR rig's response at the mode's frequency.
+
+    The rig's exact accelerance at the natural frequency of ``mode``, driven with the burst's
+    force pattern, is transformed with the modal model's shapes (pseudo-inverse of the retained
+    modes) and compared, mode by mode, with the exact modal response (the rig's own modes). The
+    modes the transform leaves out (the rigid-body modes, on their mass line at this frequency:
+    in phase with the force) leak into the retained coordinates.
+
+    Returns
+    -------
+    dict
+        ``freq_hz``; ``ratio[j]``: transformed / exact modal acceleration of mode j+1, minus 1
+        (real part: the leak in phase with the force); ``rigid_share[j]``: the part of that leak
+        the rigid-body modes explain; ``rigid_hz``.
+    """
+    exact = rig.modes(linear.shapes.shape[1])
+    freq = float(exact.freq_hz[mode - 1])
+    w = 2.0 * np.pi * freq
+    inverse = np.linalg.pinv(linear.shapes)
+    transformed = inverse @ rig.frf(np.array([freq])).H[0] @ pattern
+
+    def accel(modes: RigModes) -> np.ndarray:
+        force = modes.shapes_at_shakers.T @ pattern
+        return -(w**2) * force / (modes.modal_mass * (modes.omega**2 - w**2
+                                                      + 2j * modes.zeta * modes.omega * w))
+
+    true = accel(exact)
+    rigid = rig.modes(3, flexible=False)
+    leak_rigid = inverse @ rigid.shapes @ accel(rigid)
+    leak = transformed - true
+    return {"freq_hz": freq, "ratio": [float(x) for x in np.real(transformed / true - 1.0)],
+            "rigid_share": [float(x) for x in np.real(leak_rigid / leak)],
+            "rigid_hz": [float(f) for f in rigid.freq_hz]}
+
+
+def damping_mode1(run: RigIdentification, cubic: RigIdentification, rig: WingRig
+                  ) -> tuple[list[str], dict]:
+    """The report's subsection on the wing's mode-1 damping, and its numbers.
+
+    On the section's own mode-1 record, states and split (nothing is simulated again): ``c``
+    refitted with the identified terms on the forced part and on the free decay, without the
+    cross-coupling, with the truth's structure (and parts of it), with the truth's coefficients
+    fixed; what the transform makes of the linear rig's response; and the full identification
+    from the free decay alone (:func:`nlrdm.nonlinear.states.free_decay_start`), both libraries.
+    """
+    mode, record, result = 1, run.records[1], run.results[1]
+    states, truth = result.states, run.truth[1]
+    c_true, t1 = truth["c"], run.tests[1].t1
+    end = float(record.t[-1]) + 1.0
+    decay = free_decay_start(record)
+    chosen = sorted(result.equation.terms)
+    direct = [n for n in chosen if parse_term(n).modes == (mode,)]
+    cross = [n for n in chosen if n not in direct]
+    true_terms = [n for n in truth if n not in ("c", "k") and set(parse_term(n).modes) <= {1, 2, 3}]
+    fixed = {n: truth[n] for n in true_terms}
+    windows = {"whole": (f"{t1:g} s to the end (forced and free)", t1, end),
+               "forced": (f"{t1:g} s to {decay:.2f} s (forced)", t1, decay),
+               "free": (f"{decay:.2f} s to the end (free decay)", decay, end)}
+
+    def names(terms: list[str]) -> str:
+        return ", ".join(f"`{n}`" for n in terms) or "no nonlinear term"
+
+    experiments = [
+        ("identified", f"identified (the section's model: {names(chosen)})", "whole", None, None),
+        ("chosen_forced", "its terms, refitted on the forced part alone", "forced", chosen, None),
+        ("chosen_free", "its terms, refitted on the free decay alone", "free", chosen, None),
+        ("chosen_direct", f"its terms without the cross-coupling ({names(direct)})", "whole",
+         direct, None),
+        ("truth", f"the truth's structure (its {len(true_terms)} terms of modes 1-3, Table 3), "
+         "fitted", "whole", true_terms, None),
+        ("truth_without_p1p3", "the truth's structure without `p1*p3` (the 2:1 coupling to "
+         "mode 3)", "whole", [n for n in true_terms if n != "p1*p3"], None),
+        ("truth_without_mode2", "the truth's structure without its terms in mode 2", "whole",
+         [n for n in true_terms if 2 not in parse_term(n).modes], None),
+        ("truth_fixed_forced", "the truth's terms and coefficients, only c and k fitted",
+         "forced", true_terms, fixed),
+        ("truth_fixed_free", "the truth's terms and coefficients, only c and k fitted", "free",
+         true_terms, fixed),
+    ]
+    rows = []
+    for key, label, window, terms, values in experiments:
+        _, lo, hi = windows[window]
+        c = (result.equation.c if terms is None else
+             refit_linear(record, states, terms, lo, hi, values)[0])
+        rows.append({"key": key, "experiment": label, "window": window, "c": c,
+                     "error": c / c_true - 1.0})
+    recommended = {}
+    for library, source in (("quadratic+cubic", run), ("cubic", cubic)):
+        found = identify(source.records[1], library=library, seed=SEED, start=decay).equation
+        recommended[library] = {"c": found.c, "error": found.c / c_true - 1.0, "k": found.k,
+                                "k_error": found.k / source.truth[1]["k"] - 1.0,
+                                "terms": dict(found.terms), "start_s": decay}
+        rows.append({"key": f"free_decay_{library}", "window": "free", "c": found.c,
+                     "error": found.c / c_true - 1.0,
+                     "experiment": f"**free decay alone, full search, {library} library** "
+                                   f"(`--free-decay`): {names(sorted(found.terms))}"})
+    err = {row["key"]: 100 * row["error"] for row in rows}
+    table = ["| experiment | fitted samples | c (N s/m) | error vs truth |", "|---|---|---|---|"]
+    table += [f"| {row['experiment']} | {windows[row['window']][0]} | {row['c']:.4f} | "
+              f"{100 * row['error']:+.2f} % |" for row in rows]
+    leak = transformed_response(rig, run.linear, run.tests[1].pattern, mode)
+    correlation = _velocity_correlation(record, states, cross, decay) if cross else {}
+    ok = all(abs(r["error"]) <= DAMPING_TARGET for r in recommended.values())
+    worst = max(abs(r["error"]) for r in recommended.values())
+    coupled = (f" (the correlation of `v1` with {names(cross)} is "
+               f"{', '.join(f'{x:.3f}' for x in correlation['forced'])} in the forced part, "
+               f"{', '.join(f'{x:.3f}' for x in correlation['free'])} in the free decay)"
+               if cross else "")
+    text = [
+        "### Mode-1 damping: what biases it and how to get it right", "",
+        f"The wing's mode-1 `c` above is {err['identified']:+.1f} % off the rig's truth "
+        f"({c_true:.4f} N s/m). Each row below fits `c` again on the same mode-1 record, states, "
+        f"band filter and random half split (seed {SEED}); only the terms or the fitted instants "
+        "change. The free decay starts where the appropriated modal force falls for good below "
+        f"5 % of its peak ({decay:.2f} s; the burst's ramp-down ends at {run.tests[1].t3:g} s).",
+        "", *table, "",
+        f"**Cause.** The bias is the forced part's: {err['chosen_forced']:+.1f} % there, "
+        f"{err['chosen_free']:+.2f} % in the free decay, with the same terms. While the burst "
+        "drives mode 1 the other modes respond at its frequency, off their own resonances, so in "
+        "phase with the force, and the force is in phase with mode 1's velocity (that is what "
+        "appropriation does; at this level it stays so for the whole chirp, the hardening mode "
+        "riding its resonance up the backbone). A coupling term such as `p1^2*p3` then has a "
+        "part at mode 1's frequency in phase with `v1`, and `c` and the coupling coefficients "
+        f"trade against each other{coupled}. Without its cross-coupling the same model gives "
+        f"{err['chosen_direct']:+.1f} %; the truth's own structure fitted gives "
+        f"{err['truth']:+.2f} %, but {err['truth_without_mode2']:+.1f} % without its mode-2 terms: "
+        "mode 2 moves less than the 5 % response share that retains a mode, so the library cannot "
+        "carry them. The modal transform makes it worse: at "
+        f"{leak['freq_hz']:.2f} Hz the transformed responses of modes 2 and 3 to the burst's "
+        f"force are {100 * leak['ratio'][1]:+.1f} % and {100 * leak['ratio'][2]:+.1f} % off the "
+        "rig's true ones (the five flexible shapes' pseudo-inverse puts the mass-line response "
+        "of the modes it leaves out, in phase with the force, into them; the rigid-body modes "
+        f"at {', '.join(f'{f:.2f}' for f in leak['rigid_hz'])} Hz make "
+        f"{100 * leak['rigid_share'][2]:.0f} % of mode 3's leak), so even the truth's "
+        f"coefficients on these measured coordinates give {err['truth_fixed_forced']:+.1f} % in "
+        f"the forced part ({err['truth_fixed_free']:+.2f} % in the free decay). The 2:1 "
+        f"internal resonance with mode 3 is not it: without `p1*p3` the truth's structure gives "
+        f"{err['truth_without_p1p3']:+.2f} %. Nor is the static offset the quadratic stiffness "
+        "holds (removed by the band-limited integration): it follows the squared amplitude, so "
+        "it is in the free decay too, where `c` is unbiased; its coupling `2 a o p1` is in phase "
+        "with `p1` and moves `k` and the cubic term. In the free decay the force is gone and the "
+        "other modes ring at their own frequencies, not locked to `v1`.", "",
+        "**The way to get it right** at the default level: identify from the free decay alone "
+        "(`nlrdm identify ... --free-decay`, or `identify(record, start=free_decay_start(record))`"
+        f"). The full search then gives `c` within {100 * worst:.1f} % with both libraries "
+        + ("(target 5 %)" if ok else "(NOT within the 5 % target)")
+        + "; `k` and the nonlinear terms are then fitted on the decay's amplitudes only (its "
+        "validity range), so keep the whole record's model for them. A lower level is the other "
+        "way: the chirp then passes the resonance instead of riding it, so less of the record is "
+        "driven in phase with the velocity, and the couplings, of higher degree than `c v1`, "
+        "weaken faster than the damping force.", ""]
+    numbers = {"truth_c": c_true, "free_decay_start_s": decay, "target": DAMPING_TARGET,
+               "within_target": ok, "experiments": rows, "transform_at_resonance": leak,
+               "velocity_correlation": {"terms": cross, **correlation},
+               "recommended": recommended}
+    return text, numbers
+
+
+def _velocity_correlation(record: ModalRecord, states, names: list[str], decay: float
+                          ) -> dict[str, list[float]]:
+    """Correlation of the mode's band-limited velocity with each term, forced part and free decay."""
+    problem = regression_problem(record, states, [parse_term(n) for n in names], SEED)
+    times = record.t[states.window]
+    out = {}
+    for part, rows in (("forced", times < decay), ("free", times >= decay)):
+        v = problem.forced[rows, 0]
+        out[part] = [float(np.corrcoef(v, problem.theta[rows, j])[0, 1]) for j in range(len(names))]
+    return out

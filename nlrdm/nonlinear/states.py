@@ -8,8 +8,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nlrdm.errors import OptionError
 from nlrdm.nonlinear.transform import band_limit, integrate_fd, response_window
 from nlrdm.records import ModalRecord, check_band
+
+#: The excitation has ended once the appropriated mode's modal force stays below this share of
+#: its peak (well above a load cell's noise, a few percent of the ramp-down's last second).
+FREE_DECAY_THRESHOLD = 0.05
+#: Fewest periods of the mode a free decay must hold to be fitted.
+MIN_DECAY_CYCLES = 10.0
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,43 @@ def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None
         start = record.t[int(np.argmax(own >= 0.5 * own.max()))]
     return ModalStates(p=p, v=v, p_band=p_band, v_band=v_band,
                        window=response_window(own, record.t, start, stop=stop), band_hz=band)
+
+
+def free_decay_start(record: ModalRecord, threshold: float = FREE_DECAY_THRESHOLD) -> float:
+    """First time of the free decay: the sample after the appropriated mode's modal force last
+    exceeds ``threshold`` times its peak.
+
+    While an appropriated burst drives the mode, its force is in phase with the mode's velocity
+    (that is what appropriation achieves), so whatever in the data follows the force is fitted as
+    damping: the modal transform's leakage of the modes it leaves out (their quasi-static
+    response to the shakers), or a mode too small to be retained, driven off its resonance and
+    coupled in through the nonlinear springs. In the free decay the force is gone and the damping
+    is measured by the decay itself. Fitting from here (``identify(..., start=...)``, the
+    command line's ``--free-decay``) gives up the forced part's larger amplitudes, so the
+    validity range is the decay's.
+
+    Parameters
+    ----------
+    record : ModalRecord
+    threshold : float
+        Share of the force's peak below which the excitation counts as ended, in (0, 1).
+
+    Raises
+    ------
+    OptionError
+        If the force never falls below the threshold, or fewer than :data:`MIN_DECAY_CYCLES`
+        periods of the mode follow (a sweep or a steady excitation has no free decay).
+    """
+    if not 0.0 < threshold < 1.0:
+        raise OptionError(f"free-decay threshold {threshold} must be in (0, 1)")
+    force = np.abs(record.force[:, record.mode - 1])
+    last = int(np.flatnonzero(force > threshold * force.max())[-1])
+    dt = record.t[1] - record.t[0]
+    period = 1.0 / max(dominant_frequency(record.accel[:, record.mode - 1], dt), 1.0 / record.t[-1])
+    if last + 1 >= record.t.size or record.t[-1] - record.t[last + 1] < MIN_DECAY_CYCLES * period:
+        raise OptionError(f"no free decay of mode {record.mode}: its force is above {threshold:g} of "
+                          f"its peak until {record.t[last]:.3g} s of a {record.t[-1]:.3g} s record")
+    return float(record.t[last + 1])
 
 
 def responding_modes(states: ModalStates, mode: int, share: float = 0.05) -> tuple[int, ...]:
