@@ -31,6 +31,7 @@ _PUBLIC = {
     "ModalModel": "nlrdm.linear.modal",
     "to_modal": "nlrdm.nonlinear.transform",
     "identify": "nlrdm.nonlinear.identify",
+    "free_decay_start": "nlrdm.nonlinear.states",
     "Identification": "nlrdm.nonlinear.identify",
     "ModalEquation": "nlrdm.model.equation",
     "ExtendedModalModel": "nlrdm.model.equation",
