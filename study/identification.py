@@ -13,12 +13,12 @@ from nlrdm.model.terms import parse_term
 from nlrdm.nonlinear.identify import Identification, identify, regression_problem, simulation_scores
 from nlrdm.nonlinear.library import build_library, library_effects
 from nlrdm.nonlinear.regression import Selection, lstsq_scaled
-from nlrdm.nonlinear.states import free_decay_start
+from nlrdm.nonlinear.states import free_decay_start, modal_states
 from nlrdm.nonlinear.transform import to_modal
 from nlrdm.plotting.identification import plot_fit_against_terms, plot_restoring_surface
 from nlrdm.records import ModalRecord
 from study.rigs import NONLINEAR_MODES
-from study.rigs.burst import BurstTest, Rig, appropriated_burst, rig_name
+from study.rigs.burst import BurstTest, Rig, appropriated_burst, burst_force, rig_name
 from study.rigs.replica import replica_rig
 from study.rigs.wing import RigModes, WingRig, wing_rig
 
@@ -67,7 +67,8 @@ class RigIdentification:
 
 def identify_rig(rig: Rig, library: str = "cubic", retained: tuple[int, ...] | None = NONLINEAR_MODES,
                  noise: float = NOISE, seed: int = SEED,
-                 linear: ModalModel | RigModes | None = None) -> RigIdentification:
+                 linear: ModalModel | RigModes | None = None,
+                 reuse: RigIdentification | None = None) -> RigIdentification:
     """Appropriated burst of each nonlinear mode, modal transform, NL-RDM identification.
 
     Parameters
@@ -85,13 +86,19 @@ def identify_rig(rig: Rig, library: str = "cubic", retained: tuple[int, ...] | N
     linear : ModalModel or RigModes, optional
         The linear modal model of the modal transform: the linear stage's, or by default the
         rig's exact modes.
+    reuse : RigIdentification, optional
+        A run of the same rig, noise, seed and modal model whose bursts and modal records are
+        taken as they are (another library on the same data, without simulating it again).
     """
     linear = rig.modes(5) if linear is None else linear
     tests, records, results = {}, {}, {}
     for mode in NONLINEAR_MODES:
-        tests[mode] = appropriated_burst(rig, mode, noise=noise, seed=seed + mode)
-        records[mode] = to_modal(tests[mode].record, linear.shapes, linear.shapes_at_shakers,
-                                 linear.modal_mass, mode)
+        if reuse is not None:
+            tests[mode], records[mode] = reuse.tests[mode], reuse.records[mode]
+        else:
+            tests[mode] = appropriated_burst(rig, mode, noise=noise, seed=seed + mode)
+            records[mode] = to_modal(tests[mode].record, linear.shapes, linear.shapes_at_shakers,
+                                     linear.modal_mass, mode)
         results[mode] = identify(records[mode], library=library, modes=retained, seed=seed,
                                  start=tests[mode].t1)
     truth = {t.mode: {"c": t.c, "k": t.k, **t.terms} for t in rig.modal_truth()
@@ -213,7 +220,9 @@ def section(out_dir: Path, quick: bool = False, wing_modal: ModalModel | None = 
     numbers: dict = {}
     runs = {}
     for name, library, retained, title in RUNS:
-        run = identify_rig(rigs[name], library=library, retained=retained, linear=linear[name])
+        same_data = next((r for r in runs.values() if r.name == name), None)
+        run = identify_rig(rigs[name], library=library, retained=retained, linear=linear[name],
+                           reuse=same_data)
         runs[f"{name}/{library}"] = run
         parts += _run_text(run, title, out_dir, surfaces=library != "cubic" or name == "replica")
         numbers[f"{name}/{library}"] = {
@@ -341,12 +350,20 @@ def damping_mode1(run: RigIdentification, cubic: RigIdentification, rig: WingRig
          "forced", true_terms, fixed),
         ("truth_fixed_free", "the truth's terms and coefficients, only c and k fitted", "free",
          true_terms, fixed),
+        ("exact_chosen", "the rig's exact modal coordinates (no transform, no noise), its terms",
+         "whole", chosen, None),
+        ("exact_truth", "the rig's exact modal coordinates, the truth's structure fitted",
+         "whole", true_terms, None),
+        ("exact_truth_fixed_forced", "the rig's exact modal coordinates, the truth's terms and "
+         "coefficients, only c and k fitted", "forced", true_terms, fixed),
     ]
+    exact, exact_states = _exact_modal_record(rig, run.tests[1], states.band_hz)
     rows = []
     for key, label, window, terms, values in experiments:
         _, lo, hi = windows[window]
+        data = (exact, exact_states) if key.startswith("exact") else (record, states)
         c = (result.equation.c if terms is None else
-             refit_linear(record, states, terms, lo, hi, values)[0])
+             refit_linear(*data, terms, lo, hi, values)[0])
         rows.append({"key": key, "experiment": label, "window": window, "c": c,
                      "error": c / c_true - 1.0})
     recommended = {}
@@ -386,20 +403,27 @@ def damping_mode1(run: RigIdentification, cubic: RigIdentification, rig: WingRig
         "appropriation does; at this level it stays so for the whole chirp, the hardening mode "
         "riding its resonance up the backbone). A coupling term such as `p1^2*p3` then has a "
         "part at mode 1's frequency in phase with `v1`, and `c` and the coupling coefficients "
-        f"trade against each other{coupled}. Without its cross-coupling the same model gives "
-        f"{err['chosen_direct']:+.1f} %; the truth's own structure fitted gives "
-        f"{err['truth']:+.2f} %, but {err['truth_without_mode2']:+.1f} % without its mode-2 terms: "
-        "mode 2 moves less than the 5 % response share that retains a mode, so the library cannot "
-        "carry them. The modal transform makes it worse: at "
-        f"{leak['freq_hz']:.2f} Hz the transformed responses of modes 2 and 3 to the burst's "
-        f"force are {100 * leak['ratio'][1]:+.1f} % and {100 * leak['ratio'][2]:+.1f} % off the "
-        "rig's true ones (the five flexible shapes' pseudo-inverse puts the mass-line response "
-        "of the modes it leaves out, in phase with the force, into them; the rigid-body modes "
-        f"at {', '.join(f'{f:.2f}' for f in leak['rigid_hz'])} Hz make "
-        f"{100 * leak['rigid_share'][2]:.0f} % of mode 3's leak), so even the truth's "
-        f"coefficients on these measured coordinates give {err['truth_fixed_forced']:+.1f} % in "
-        f"the forced part ({err['truth_fixed_free']:+.2f} % in the free decay). The 2:1 "
-        f"internal resonance with mode 3 is not it: without `p1*p3` the truth's structure gives "
+        f"trade against each other{coupled}; without its cross-coupling the same model gives "
+        f"{err['chosen_direct']:+.1f} %. Two things make that trade go wrong, and the rig's exact "
+        "modal coordinates (the same burst without noise, projected on the modes by mass "
+        "orthogonality, then integrated and band-limited the same way) tell them apart. "
+        f"(1) *The structure*: on the exact coordinates the chosen terms give "
+        f"{err['exact_chosen']:+.1f} %, the truth's structure {err['exact_truth']:+.2f} %; on the "
+        f"measured ones the truth's structure gives {err['truth']:+.2f} %, but "
+        f"{err['truth_without_mode2']:+.1f} % without its terms in mode 2 (`p1^2*p2`, `p1*p2`, "
+        "...): mode 2 moves less than the 5 % response share that retains a mode, so the library "
+        "cannot carry them. (2) *The modal transform*: the truth's terms and coefficients, only "
+        f"`c` and `k` fitted on the forced part, give {err['exact_truth_fixed_forced']:+.2f} % on "
+        f"the exact coordinates and {err['truth_fixed_forced']:+.1f} % on the measured ones "
+        f"({err['truth_fixed_free']:+.2f} % in their free decay). At {leak['freq_hz']:.2f} Hz the "
+        f"transformed responses of modes 2 and 3 to the burst's force are "
+        f"{100 * leak['ratio'][1]:+.1f} % and {100 * leak['ratio'][2]:+.1f} % off the rig's true "
+        "ones (mode 1's: "
+        f"{100 * leak['ratio'][0]:+.3f} %): the five flexible shapes' pseudo-inverse puts the "
+        "mass-line response of the modes it leaves out, in phase with the force, into them; the "
+        f"rigid-body modes at {', '.join(f'{f:.2f}' for f in leak['rigid_hz'])} Hz make "
+        f"{100 * leak['rigid_share'][2]:.0f} % of mode 3's leak. The 2:1 internal resonance with "
+        f"mode 3 is not it: without `p1*p3` the truth's structure gives "
         f"{err['truth_without_p1p3']:+.2f} %. Nor is the static offset the quadratic stiffness "
         "holds (removed by the band-limited integration): it follows the squared amplitude, so "
         "it is in the free decay too, where `c` is unbiased; its coupling `2 a o p1` is in phase "
@@ -419,6 +443,21 @@ def damping_mode1(run: RigIdentification, cubic: RigIdentification, rig: WingRig
                "velocity_correlation": {"terms": cross, **correlation},
                "recommended": recommended}
     return text, numbers
+
+
+def _exact_modal_record(rig: WingRig, test: BurstTest, band_hz: tuple[float, float]):
+    """The burst's noise-free response in the rig's exact modal coordinates, and its states.
+
+    The force is the burst's without noise; accelerations, velocities and displacements are the
+    rig's own modal coordinates (:meth:`~study.rigs.wing.WingRig.modal_response`), band-limited
+    with the identification's band, fitted from ``test.t1``.
+    """
+    force = burst_force(test)
+    modes = rig.modes(5)
+    p, v, a = rig.modal_response(force)
+    record = ModalRecord(t=test.record.t, force=force @ modes.shapes_at_shakers, accel=a,
+                         mass=modes.modal_mass, mode=test.mode)
+    return record, modal_states(record, band_hz, test.t1)
 
 
 def _velocity_correlation(record: ModalRecord, states, names: list[str], decay: float

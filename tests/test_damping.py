@@ -122,13 +122,17 @@ def test_damping_subsection_reports_the_table_the_cause_and_a_way_within_the_tar
     joined = "\n".join(text)
     assert joined.startswith("### Mode-1 damping: what biases it and how to get it right")
     assert "| experiment | fitted samples | c (N s/m) | error vs truth |" in joined
-    keys = [row["key"] for row in numbers["experiments"]]
-    assert keys[:3] == ["identified", "chosen_forced", "chosen_free"]
+    rows = {row["key"]: row["error"] for row in numbers["experiments"]}
+    assert list(rows)[:3] == ["identified", "chosen_forced", "chosen_free"]
+    # on the rig's exact modal coordinates the truth leaves c unbiased, even in the forced part
+    assert abs(rows["exact_truth"]) < 0.01 and abs(rows["exact_truth_fixed_forced"]) < 0.01
+    assert rows["exact_chosen"] > DAMPING_TARGET / 2  # the chosen structure's own share
     assert numbers["within_target"] is True
     for found in numbers["recommended"].values():
         assert abs(found["error"]) < DAMPING_TARGET
     for row in numbers["experiments"]:
         assert f"{100 * row['error']:+.2f} %" in joined
+    json.dumps(numbers, allow_nan=False)  # results.json is strict JSON
 
 
 def test_cli_free_decay_fits_from_the_force_end_and_refuses_a_window_beside_it(tmp_path, capsys):

@@ -159,11 +159,24 @@ def appropriated_burst(rig: Rig, mode: int, level: float | None = None,
     t = np.arange(int(round(duration * rig.fs)) + 1) / rig.fs
     if kind == "sine":
         band = (f_r, f_r)
-        signal = burst_sine(t, f_r, level, t1, t2, t3, envelope="triangular")
     else:
         ratios = CHIRP_BAND[name].get(mode, (0.98, 1.07))
         band = (f_r * ratios[0], f_r * ratios[1]) if freq_hz is None else tuple(freq_hz)
-        signal = burst_chirp(t, band[0], band[1], level, t1, t2, t3)
+    signal = _signal(t, kind, band, level, t1, t2, t3)
     record = rig.simulate(apply_pattern(signal, pattern), noise=noise, seed=seed)
     return BurstTest(record=record, t1=t1, t2=t2, t3=t3, mode=mode, kind=kind,
                      freq_hz=(float(band[0]), float(band[1])), level=level, pattern=pattern)
+
+
+def _signal(t: np.ndarray, kind: str, band: tuple[float, float], level: float, t1: float,
+            t2: float, t3: float) -> np.ndarray:
+    """Shaker 1's burst signal: Eq. 8's triangular sine at ``band[0]``, or Eq. 13's chirp."""
+    if kind == "sine":
+        return burst_sine(t, band[0], level, t1, t2, t3, envelope="triangular")
+    return burst_chirp(t, band[0], band[1], level, t1, t2, t3)
+
+
+def burst_force(test: BurstTest) -> np.ndarray:
+    """The shaker forces (N, 2) a burst test applied, without the record's channel noise."""
+    signal = _signal(test.record.t, test.kind, test.freq_hz, test.level, test.t1, test.t2, test.t3)
+    return apply_pattern(signal, test.pattern)

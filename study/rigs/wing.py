@@ -259,6 +259,15 @@ class WingRig:
         modes = self.modes(n)
         return (x - self.x_eq) @ (self.M @ modes.full_shapes) / modes.modal_mass
 
+    def modal_response(self, force: np.ndarray, n: int = 5) -> tuple[np.ndarray, ...]:
+        """Exact modal displacements, velocities and accelerations (N, n) of the noise-free
+        response to shaker forces ``force`` (N, 2): :meth:`response` projected on the modes by
+        mass orthogonality (no sensors, no modal transform), as :meth:`modal_coordinates`."""
+        modes = self.modes(n)
+        weights = self.M @ modes.full_shapes / modes.modal_mass
+        response = self.response(force)
+        return (response.x - self.x_eq) @ weights, response.v @ weights, response.a @ weights
+
     def frf(self, freq_hz: np.ndarray) -> FRF:
         """Exact accelerance FRF of the rig linearised at ``x_eq``, ``H`` (F, 9, 2) (m/s^2/N)."""
         K_lin = linear_stiffness(self._structure(), self.pylon_coeffs, self.x_eq)
