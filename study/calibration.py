@@ -15,6 +15,20 @@ sine, at the level sweep's levels) these numbers on the record's validation samp
 * ``truth_whole``: the exact equation integrated from rest over the whole record (the paper's
   way, :func:`nlrdm.nonlinear.identify.simulation_scores`' definition).
 
+The wing is a finite-element model; its modal truth (:meth:`study.rigs.wing.WingRig.modal_truth`)
+is the pylon force projected on the retained modes, which leaves out what the pylons do through
+every other mode. Three more columns (wing only, noise-free, same windows) tell an error measure
+that is miscalibrated from a projected truth that is not the truth:
+
+* ``physical_exact``: the PHYSICAL truth (the pylon force through every mode of the model,
+  :meth:`~study.rigs.wing.WingRig.pylon_equation`) on the exact modal coordinates of the
+  model's response, no band limit, no offsets: the integrator's floor;
+* ``physical_windows``: the same truth on those coordinates band-limited by the record's
+  integration band, with the per-window offsets estimated: what the error measure itself
+  (band limit and offset estimate) costs a truth that is exact;
+* ``truth_exact``: the retained-mode truth on the exact coordinates of modes 1-5, no band limit,
+  no offsets: what the projection on the retained modes costs, before any measurement.
+
 ``python -m study.calibration [--quick] [--json]``.
 """
 
@@ -23,6 +37,8 @@ from __future__ import annotations
 import argparse
 import json
 from collections.abc import Sequence
+from dataclasses import replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -40,12 +56,14 @@ from study.harness import (
     Dataset,
     DatasetSpec,
     Prepared,
+    _clean_burst,
     _rig,
     make_dataset,
     prepare,
 )
 from study.rigs.burst import DEFAULT_LEVELS, KINDS, appropriated_burst, default_kind, true_pattern
 from study.rigs.wing import noisy_record
+from study.rigs.wing_fe import N_RIGID
 
 LEVELS = (0.2, 1.0, 3.0, 10.0)
 """Burst levels (x rig default) of the level sweep."""
@@ -77,7 +95,62 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None) -> dict:
         five = _rig("wing").modal_truth((1, 2, 3, 4, 5))[spec.mode - 1]
         row["truth5_windows"] = _truth_error(data, {n: a for n, a in five.terms.items() if a},
                                              five.c, five.k)
+        row.update(physical_truth(spec, kind, prepared, data))
     return row
+
+
+def physical_truth(spec: DatasetSpec, kind: str, prepared: Prepared,
+                   data: ShootingData) -> dict[str, float | None]:
+    """The wing's physical and projected truths on its exact modal coordinates (module docstring).
+
+    The noise-free burst is integrated again to keep every degree of freedom; ``physical_exact``,
+    ``physical_windows`` and ``truth_exact`` are scored on ``data``'s windows and samples.
+    """
+    rig = _rig("wing")
+    burst, n = _physical_burst(spec, kind)
+    force = burst.record.force[:n]
+    response = rig.response(force)
+    modes = rig.all_modes()
+    to_coordinates = rig.M @ modes.full_shapes / modes.modal_mass
+    p_all = (response.x - rig.x_eq) @ to_coordinates
+    v_all = response.v @ to_coordinates
+    col = N_RIGID + spec.mode - 1
+    truth, weights = rig.pylon_equation(spec.mode)
+    p3 = np.column_stack([p_all[:, col], p_all @ weights.T])
+    v3 = np.column_stack([v_all[:, col], v_all @ weights.T])
+    f = force @ modes.shapes_at_shakers[:, col]
+    band, dt = prepared.states.band_hz, data.dt
+
+    def shooting(p, v, mode):
+        return replace(data, mode=mode, force=f, p_inputs=p, v_inputs=v, measured=p[:, mode - 1])
+
+    flexible = slice(N_RIGID, N_RIGID + 5)
+    p_band, v_band = band_limit(p3, dt, band), band_limit(v3, dt, band)
+    dataset = prepared.dataset
+    return {"physical_exact": _truth_error(shooting(p3, v3, 1), truth.terms, truth.c, truth.k,
+                                           offset=False),
+            "physical_windows": _truth_error(shooting(p_band, v_band, 1), truth.terms, truth.c,
+                                             truth.k),
+            "truth_exact": _truth_error(shooting(p_all[:, flexible], v_all[:, flexible], spec.mode),
+                                        dataset.truth, dataset.truth_linear["c"],
+                                        dataset.truth_linear["k"], offset=False)}
+
+
+@lru_cache(maxsize=2)
+def _kind_burst(rig: str, mode: int, level: float, kind: str, decay: float):
+    """Noise-free burst of ``kind`` (not the mode's default) and the samples kept, cached."""
+    model = _rig(rig)
+    modes = model.modes(5)
+    burst = appropriated_burst(model, mode, level=level * DEFAULT_LEVELS[rig][mode],
+                               pattern=true_pattern(model, mode), kind=kind)
+    tau = 1.0 / (modes.zeta[mode - 1] * 2.0 * np.pi * modes.freq_hz[mode - 1])
+    return burst, min(burst.record.t.size, int(round((burst.t3 + decay * tau) * model.fs)) + 1)
+
+
+def _physical_burst(spec: DatasetSpec, kind: str):
+    if kind == default_kind(spec.mode):
+        return _clean_burst(spec.rig, spec.mode, spec.level, spec.pattern, spec.decay)
+    return _kind_burst(spec.rig, spec.mode, spec.level, kind, spec.decay)
 
 
 def _truth_error(data: ShootingData, terms: dict, c: float, k: float,
@@ -98,11 +171,8 @@ def burst_dataset(spec: DatasetSpec, kind: str) -> Dataset:
         return make_dataset(spec)
     model = _rig(spec.rig)
     modes = model.modes(5)
-    burst = appropriated_burst(model, spec.mode, level=spec.level * DEFAULT_LEVELS[spec.rig][spec.mode],
-                               pattern=true_pattern(model, spec.mode), kind=kind)
-    tau = 1.0 / (modes.zeta[spec.mode - 1] * 2.0 * np.pi * modes.freq_hz[spec.mode - 1])
+    burst, n = _kind_burst(spec.rig, spec.mode, spec.level, kind, spec.decay)
     record = burst.record
-    n = min(record.t.size, int(round((burst.t3 + spec.decay * tau) * model.fs)) + 1)
     records = [noisy_record(record.force[:n], record.accel[:n], record.shaker_sensor, model.fs,
                             noise, spec.seed) for noise in (spec.noise, 0.0)]
     modal = [to_modal(r, modes.shapes, modes.shapes_at_shakers, modes.modal_mass, spec.mode)
@@ -159,19 +229,31 @@ def calibration_rows(quick: bool = False) -> list[dict]:
 def calibration_table(rows: Sequence[dict]) -> str:
     """The rows as a markdown table."""
     lines = ["| rig | mode | burst | level | windows | truth, windows (%) | noise only (%) | "
-             "ratio | truth, no offset (%) | truth over modes 1-5 (%) | truth, whole record (%) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "ratio | truth, no offset (%) | truth over modes 1-5 (%) | truth, whole record (%) | "
+             "physical truth, exact coordinates (%) | physical truth, windows (%) | "
+             "physical ratio | truth, exact coordinates (%) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         head = f"| {row['rig']} | {row['mode']} | {row['kind']} | {row['level']:g} |"
         if "error" in row:
-            lines.append(f"{head} the rig's own simulation diverged: no record | | | | | | |")
+            lines.append(f"{head} the rig's own simulation diverged: no record |"
+                         + " |" * 9)
             continue
         t, n = row["truth_windows"], row["noise_windows"]
-        five = _number(row["truth5_windows"]) if row["rig"] == "wing" else ""
+        wing = row["rig"] == "wing"
+        five = _number(row["truth5_windows"]) if wing else ""
+        physical = ""
+        if wing:
+            w = row["physical_windows"]
+            physical = (f" {_number(row['physical_exact'])} | {_number(w)} | "
+                        f"{_number(w / n if w is not None else None)} | "
+                        f"{_number(row['truth_exact'])} |")
+        else:
+            physical = " | | | |"
         lines.append(f"{head} {row['windows']} | {_number(t)} | {_number(n)} | "
                      f"{_number(t / n if t is not None else None)} | "
                      f"{_number(row['truth_windows_no_offset'])} | {five} | "
-                     f"{_number(row['truth_whole'])} |")
+                     f"{_number(row['truth_whole'])} |{physical}")
     return "\n".join(lines)
 
 
@@ -183,13 +265,48 @@ CALIBRATED = 3.0
 """A record is calibrated when the truth scores at most this many times the noise alone."""
 
 
+def _label(row: dict, key: str = "truth_windows") -> str:
+    return (f"{row['rig']} mode {row['mode']} {row['kind']} level {row['level']:g} "
+            f"({row[key] / row['noise_windows']:.3g}x)")
+
+
+def _within(row: dict, key: str) -> bool:
+    return row.get(key) is not None and row[key] <= CALIBRATED * row["noise_windows"]
+
+
+def _ratio_range(rows: Sequence[dict], key: str) -> str:
+    ratios = [row[key] / row["noise_windows"] for row in rows if row.get(key) is not None]
+    return f"{min(ratios):.3g}x to {max(ratios):.3g}x" if ratios else "none"
+
+
+def verdicts(rows: Sequence[dict]) -> dict[str, list[dict]]:
+    """The scored rows sorted by what their numbers say (see :func:`section`).
+
+    ``calibrated``: the rig's truth (the retained-mode projection on the wing) within
+    :data:`CALIBRATED` times the noise. On the wing, ``measure_calibrated``: the physical truth
+    scored through the same band limit and offsets within it; ``projection``: not calibrated by
+    the projected truth, calibrated by the physical one (the projection is not the truth);
+    ``measure``: the physical truth itself not within it (the error measure's own fault).
+    """
+    scored = [r for r in rows if "error" not in r and r["truth_windows"] is not None]
+    good = [r for r in scored if _within(r, "truth_windows")]
+    wing = [r for r in scored if r["rig"] == "wing"]
+    measured = [r for r in wing if _within(r, "physical_windows")]
+    return {"scored": scored, "calibrated": good, "wing": wing, "measure_calibrated": measured,
+            "projection": [r for r in measured if r not in good],
+            "measure": [r for r in wing if r not in measured],
+            "physical_truth_calibrated": [r for r in scored if r["rig"] != "wing" and r in good]
+            + measured}
+
+
 def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
     """The report's calibration section (markdown) and its rows."""
     rows = calibration_rows(quick)
-    scored = [r for r in rows if "error" not in r and r["truth_windows"] is not None]
-    good = [r for r in scored if r["truth_windows"] <= CALIBRATED * r["noise_windows"]]
-    bad = [f"{r['rig']} mode {r['mode']} {r['kind']} level {r['level']:g} "
-           f"({r['truth_windows'] / r['noise_windows']:.3g}x)" for r in scored if r not in good]
+    v = verdicts(rows)
+    scored, good = v["scored"], v["calibrated"]
+    bad = [_label(r) for r in scored if r not in good]
+    floor = [r["physical_exact"] / r["noise_windows"] for r in v["wing"]
+             if r.get("physical_exact") is not None]
     text = "\n".join([
         "## Calibration of the simulation error: the exact equation against the noise alone", "",
         "Each record's exact modal equation (the rig's truth, every term, library or not) scored "
@@ -202,29 +319,47 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         "state, the initial condition and the inputs; the window is then integrated from a state "
         "consistent with the offsets and compared like with like. `no offset` is the error from "
         "the band-limited measured state, as first built. `truth over modes 1-5` (wing) is the "
-        "rig's truth projected on five modes instead of the retained three: what the unmodelled "
-        "modes 4-5 cost. The whole-record column integrates the exact equation from rest over "
-        "the record (the paper's simulation): a chirp taking a hardening mode up its backbone "
-        "drifts in phase, so even the truth scores tens of percent there.", "",
+        "rig's truth projected on five modes instead of the retained three, with the measured "
+        "modes 4-5 as inputs. The whole-record column integrates the exact equation from rest "
+        "over the record (the paper's simulation): a chirp taking a hardening mode up its "
+        "backbone drifts in phase, so even the truth scores tens of percent there.", "",
+        "The replica's truth is Eq. 15 itself. The wing is a finite-element model, and its "
+        "modal truth is the pylon force projected on the retained modes 1-3: what the pylons "
+        "do through every other mode (modes 4-5, the higher and the rigid-body modes, which the "
+        "quadratic pylon force drives at twice and at the difference of the response's "
+        "frequencies) is left out. Three noise-free columns on the same windows tell an error "
+        "measure that is miscalibrated from a projected truth that is not the truth. "
+        "`physical truth, exact coordinates`: the pylon force through every mode of the model "
+        "(exact: the mode's equation in its own coordinate and the two pylon deflections the "
+        "other modes give), on the exact modal coordinates of the model's response, with no "
+        "band limit and no offset: the integrator's floor. `physical truth, windows`: the same "
+        "truth on those coordinates band-limited by the record's integration band, with the "
+        "offsets estimated as above: what the error measure itself costs an exact truth "
+        "(`physical ratio`: over the noise only). `truth, exact coordinates`: the projected "
+        "truth on the exact coordinates of modes 1-5, no band limit, no offset: what the "
+        "projection costs before any measurement or band limit.", "",
         calibration_table(rows), "",
-        f"Calibrated (truth within {CALIBRATED:g}x the noise): {len(good)} of {len(scored)} "
-        "records. Not calibrated: " + ("; ".join(bad) if bad else "none") + ".", "",
-        "Where the wing stays uncalibrated, the numbers say why. The static offset was the "
-        "largest part everywhere (the `no offset` column: up to 30x more); on the noise-free "
-        "wing at the default level, mode 2's windowed error of the truth is 0.855 % from the "
-        "band-limited integrated states, 0.840 % from the rig's exact modal states band-limited "
-        "(the integration costs nothing), 0.150 % from the exact states with their offsets, "
-        "0.0072 % with the five-mode truth on them: the offset is 82 %, modes 4-5 17 %. With the "
-        "offsets estimated, the wing's level-1 chirps keep 0.0033 % (mode 1, 5x the noise) and "
-        "0.116 % (mode 2; 0.015 % with the five-mode truth: the rest is modes 4-5, which the "
-        "retained-mode truth leaves out). These decomposition numbers come from a noise-free run "
-        "against the rig's exact modal coordinates made while building the offset estimate; "
-        "they are not regenerated here. At levels 3 and 10 the wing stays uncalibrated and the "
-        "five-mode truth does not score better: NOT explained yet. Two suspects, untested: the "
-        "offset is not constant over a window at high amplitude (a constant nuisance cannot "
-        "follow it), and the one-step (linearised) offset estimate. The replica (Eq. 15, no "
-        "unmodelled modes) is calibrated on every record it can produce.", ""])
-    return text, {"rows": rows, "calibrated": len(good), "records": len(scored)}
+        f"Calibrated (the rig's truth within {CALIBRATED:g}x the noise): {len(good)} of "
+        f"{len(scored)} records. Not calibrated: " + ("; ".join(bad) if bad else "none") + ".",
+        "",
+        f"With the physical truth in place of the projected one on the wing: "
+        f"{len(v['physical_truth_calibrated'])} of {len(scored)} records within "
+        f"{CALIBRATED:g}x the noise. The physical truth on exact coordinates scores "
+        + (f"{min(floor):.3g}x to {max(floor):.3g}x the noise (the integrator's floor)"
+           if floor else "nothing (no wing record)")
+        + f". The error measure is calibrated against the physical truth on "
+        f"{len(v['measure_calibrated'])} of {len(v['wing'])} wing records; on "
+        f"{len(v['projection'])} of them the projected truth is not (the projection on the "
+        f"retained modes is not the truth of the model: its cost on exact coordinates, with no "
+        f"measurement at all, is {_ratio_range(v['projection'], 'truth_exact')} the noise). "
+        "Where the physical truth itself is not calibrated, the error measure is at fault "
+        "(its band limit and constant offsets per window): "
+        + ("; ".join(_label(r, "physical_windows") for r in v["measure"]) if v["measure"]
+           else "nowhere") + ".", ""])
+    return text, {"rows": rows, "calibrated": len(good), "records": len(scored),
+                  "measure_calibrated": len(v["measure_calibrated"]),
+                  "wing_records": len(v["wing"]),
+                  "physical_truth_calibrated": len(v["physical_truth_calibrated"])}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -211,6 +211,46 @@ class WingRig:
                                   k=float(rig_modes.modal_stiffness[mode - 1]), terms=merged))
         return tuple(out)
 
+    def all_modes(self) -> RigModes:
+        """Every linear mode of the finite-element model (rigid-body ones first), scaled as
+        :meth:`modes`: flexible mode ``r`` is column ``N_RIGID + r - 1``."""
+        return self.modes(self.M.shape[0], flexible=False)
+
+    def pylon_equation(self, mode: int) -> tuple[ModalTruth, np.ndarray]:
+        """Exact equation of flexible mode ``mode`` over ALL the model's modes, in three coordinates.
+
+        The pylon force on mode ``r`` depends on the other modes only through the pylon
+        deflections they give, ``u_s = sum_{j != r} beta_sj p_j`` over every mode of
+        :meth:`all_modes` (rigid-body and higher ones included). In the coordinates
+        ``(p_r, u_1, u_2)`` the exact equation of mode ``r`` is a modal equation with quadratic
+        and cubic terms, named as if ``p_r`` were mode 1 and ``u_1``, ``u_2`` modes 2 and 3:
+        nothing is truncated, unlike :meth:`modal_truth`, which keeps the retained modes only.
+
+        Returns
+        -------
+        truth : ModalTruth
+            ``mode`` is the rig's mode number; the terms are in the three coordinates above.
+        weights : numpy.ndarray, shape (2, n_modes)
+            ``beta`` with column ``r`` zeroed: ``u = P @ weights.T`` for the coordinates ``P``
+            (N, n_modes) of every mode.
+        """
+        modes = self.all_modes()
+        col = N_RIGID + mode - 1
+        if not 1 <= mode <= modes.freq_hz.size - N_RIGID:
+            raise OptionError(f"mode {mode} is not a flexible mode of the rig")
+        beta = self.pylon_direction @ modes.full_shapes
+        local = np.array([[beta[0, col], 1.0, 0.0], [beta[1, col], 0.0, 1.0]])
+        coeffs = self.pylon_coeffs_at_equilibrium
+        terms: dict[str, float] = {}
+        for degree in (2, 3):
+            for name, a in _projected_monomials(local, coeffs[:, degree], degree, (1, 2, 3)).items():
+                terms[name] = terms.get(name, 0.0) + float(a[0])
+        weights = beta.copy()
+        weights[:, col] = 0.0
+        truth = ModalTruth(mode=mode, mass=float(modes.modal_mass[col]),
+                           c=float(modes.modal_damping[col]), k=float(modes.modal_stiffness[col]),
+                           terms=terms)
+        return truth, weights
 
     def simulate(self, force: np.ndarray, noise: float = 0.0, seed: int = 0,
                  substeps: int = 8) -> PhysicalRecord:
