@@ -10,6 +10,8 @@ sine, at the level sweep's levels) these numbers on the record's validation samp
   (what the band-limited record shows of a quadratic stiffness' static offset: nothing);
 * ``truth5_windows`` (wing only): the rig's modal truth over modes 1-5 rather than the retained
   1-3, with the measured responses of modes 4-5 as inputs: what the unmodelled modes cost;
+* ``truth_windows_clean``: ``truth_windows`` on the noise-free twin record (same windows): what
+  the chain from accelerations to modal states costs without noise;
 * ``noise_windows``: the NMSE (%) between the noisy and the noise-free band-limited displacement on
   the same samples, what the measurement noise alone gives;
 * ``truth_whole``: the exact equation integrated from rest over the whole record (the paper's
@@ -90,7 +92,9 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None) -> dict:
     plain = _truth_error(data, dataset.truth, linear["c"], linear["k"], offset=False)
     row = {**label, "windows": data.windows.n_windows, "truth_windows": truth,
            "truth_windows_no_offset": plain, "truth5_windows": None,
-           "noise_windows": noise_only(prepared, data), "truth_whole": truth_whole(prepared)}
+           "noise_windows": noise_only(prepared, data), "truth_whole": truth_whole(prepared),
+           "truth_windows_clean": _truth_error(clean_data(prepared, data), dataset.truth,
+                                               linear["c"], linear["k"])}
     if spec.rig == "wing":
         five = _rig("wing").modal_truth((1, 2, 3, 4, 5))[spec.mode - 1]
         row["truth5_windows"] = _truth_error(data, {n: a for n, a in five.terms.items() if a},
@@ -183,13 +187,19 @@ def burst_dataset(spec: DatasetSpec, kind: str) -> Dataset:
                    truth_linear={"c": truth.c, "k": truth.k})
 
 
-def noise_only(prepared: Prepared, data: ShootingData) -> float:
-    """NMSE (%) of the noisy against the noise-free displacement on the windows' scored samples."""
+def clean_data(prepared: Prepared, data: ShootingData) -> ShootingData:
+    """``data`` of the noise-free twin record: same windows, same integration band."""
     dataset = prepared.dataset
     clean = modal_states(dataset.clean, band_hz=prepared.states.band_hz, start=dataset.t1)
     r = dataset.spec.mode - 1
+    return replace(data, force=dataset.clean.force[:, r], p_inputs=clean.p, v_inputs=clean.v,
+                   measured=clean.p_band[:, r])
+
+
+def noise_only(prepared: Prepared, data: ShootingData) -> float:
+    """NMSE (%) of the noisy against the noise-free displacement on the windows' scored samples."""
     rows = _scored_rows(data)
-    error = np.sum((data.measured[rows] - clean.p_band[rows, r]) ** 2)
+    error = np.sum((data.measured[rows] - clean_data(prepared, data).measured[rows]) ** 2)
     return float(nmse_from_sse(np.array([error]), data.measured[rows])[0])
 
 
@@ -231,13 +241,13 @@ def calibration_table(rows: Sequence[dict]) -> str:
     lines = ["| rig | mode | burst | level | windows | truth, windows (%) | noise only (%) | "
              "ratio | truth, no offset (%) | truth over modes 1-5 (%) | truth, whole record (%) | "
              "physical truth, exact coordinates (%) | physical truth, windows (%) | "
-             "physical ratio | truth, exact coordinates (%) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "physical ratio | truth, exact coordinates (%) | truth, noise-free record (%) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         head = f"| {row['rig']} | {row['mode']} | {row['kind']} | {row['level']:g} |"
         if "error" in row:
             lines.append(f"{head} the rig's own simulation diverged: no record |"
-                         + " |" * 9)
+                         + " |" * 10)
             continue
         t, n = row["truth_windows"], row["noise_windows"]
         wing = row["rig"] == "wing"
@@ -253,7 +263,8 @@ def calibration_table(rows: Sequence[dict]) -> str:
         lines.append(f"{head} {row['windows']} | {_number(t)} | {_number(n)} | "
                      f"{_number(t / n if t is not None else None)} | "
                      f"{_number(row['truth_windows_no_offset'])} | {five} | "
-                     f"{_number(row['truth_whole'])} |{physical}")
+                     f"{_number(row['truth_whole'])} |{physical} "
+                     f"{_number(row.get('truth_windows_clean'))} |")
     return "\n".join(lines)
 
 
@@ -287,13 +298,19 @@ def verdicts(rows: Sequence[dict]) -> dict[str, list[dict]]:
     scored through the same band limit and offsets within it; ``projection``: not calibrated by
     the projected truth, calibrated by the physical one (the projection is not the truth);
     ``measure``: the physical truth itself not within it (the error measure's own fault).
+    ``projection`` splits into ``projection_alone`` (the projected truth fails already on the
+    exact coordinates) and ``chain`` (it fails only through the record's modal transform, band
+    limit and noise).
     """
     scored = [r for r in rows if "error" not in r and r["truth_windows"] is not None]
     good = [r for r in scored if _within(r, "truth_windows")]
     wing = [r for r in scored if r["rig"] == "wing"]
     measured = [r for r in wing if _within(r, "physical_windows")]
+    projection = [r for r in measured if r not in good]
     return {"scored": scored, "calibrated": good, "wing": wing, "measure_calibrated": measured,
-            "projection": [r for r in measured if r not in good],
+            "projection": projection,
+            "projection_alone": [r for r in projection if not _within(r, "truth_exact")],
+            "chain": [r for r in projection if _within(r, "truth_exact")],
             "measure": [r for r in wing if r not in measured],
             "physical_truth_calibrated": [r for r in scored if r["rig"] != "wing" and r in good]
             + measured}
@@ -349,10 +366,22 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
            if floor else "nothing (no wing record)")
         + f". The error measure is calibrated against the physical truth on "
         f"{len(v['measure_calibrated'])} of {len(v['wing'])} wing records; on "
-        f"{len(v['projection'])} of them the projected truth is not (the projection on the "
-        f"retained modes is not the truth of the model: its cost on exact coordinates, with no "
-        f"measurement at all, is {_ratio_range(v['projection'], 'truth_exact')} the noise). "
-        "Where the physical truth itself is not calibrated, the error measure is at fault "
+        f"{len(v['projection'])} of them the projected truth is not. On "
+        f"{len(v['projection_alone'])} of these the projected truth fails already on the exact "
+        f"modal coordinates, with no measurement, band limit or offset "
+        f"({_ratio_range(v['projection_alone'], 'truth_exact')} the noise): the retained modes' "
+        "equation is not the equation of the model, whose pylons act through the other modes "
+        "that the quadratic force drives. "
+        + ("On the others the projected truth is within the threshold on exact coordinates and "
+           "fails only through the record's chain (modal transform of nine sensors onto five "
+           "shapes, band limit, noise on the states; `truth, noise-free record` tells the noise "
+           "apart): " + "; ".join(
+               f"{r['rig']} mode {r['mode']} {r['kind']} level {r['level']:g} (exact coordinates "
+               f"{r['truth_exact'] / r['noise_windows']:.3g}x, noise-free record "
+               f"{r['truth_windows_clean'] / r['noise_windows']:.3g}x, noisy "
+               f"{r['truth_windows'] / r['noise_windows']:.3g}x)" for r in v["chain"]) + ". "
+           if v["chain"] else "")
+        + "Where the physical truth itself is not calibrated, the error measure is at fault "
         "(its band limit and constant offsets per window): "
         + ("; ".join(_label(r, "physical_windows") for r in v["measure"]) if v["measure"]
            else "nowhere") + ".", ""])

@@ -6,6 +6,7 @@ from scipy.integrate import solve_ivp
 
 from nlrdm.errors import OptionError
 from nlrdm.model.terms import encode, parse_term
+from nlrdm.nonlinear.transform import band_limit
 from nlrdm.simulation.rk4 import simulate_equation
 from nlrdm.simulation.shooting import ShootingWindows, shooting_windows, window_length, windowed_errors
 
@@ -154,3 +155,33 @@ def test_offsets_are_zero_and_scores_unchanged_on_noise_free_data_without_offset
     fitted, plain = windowed_errors(*args), windowed_errors(*args, offset=False)
     assert fitted.nmse[0] <= plain.nmse[0] < 1e-8
     assert np.all(np.abs(fitted.offsets) < 1e-4 * np.abs(p[:, 0]).max())
+
+
+def test_ramped_envelope_offset_bias_stays_under_a_third_of_a_0p2_percent_stiffness_error_solve_ivp():
+    """A quadratic mode (``A p^2``: its mean follows the squared amplitude) under a sine whose
+    envelope ramps over 1 s; the reference response is scipy's solve_ivp, band-limited as the
+    integration band leaves it (the offset that follows the envelope removed). Windows of 3
+    cycles with one constant offset each cannot follow a ramp exactly: the bias they leave stays
+    under a third of what a 0.2 % stiffness error scores, and far under the error without
+    offsets; on the exact states the truth scores at round-off."""
+    n, k, c, a2 = 2048, 1.2e4, 12.0, 1.2e6
+    t = np.arange(n) * DT
+    f0 = np.sqrt(k / M) / (2 * np.pi)
+    force = 1.07 * np.clip(np.minimum(t, 3.0 - t), 0.0, 1.0) * np.sin(2 * np.pi * f0 * t)
+    sol = solve_ivp(lambda time, y: [y[1], (np.interp(time, t, force) - c * y[1] - k * y[0]
+                                            - a2 * y[0] ** 2) / M],
+                    (t[0], t[-1]), [0.0, 0.0], t_eval=t, rtol=1e-11, atol=1e-15, max_step=DT)
+    band = (0.4 * f0, 4.5 * f0)
+    p, v = band_limit(sol.y[0], DT, band), band_limit(sol.y[1], DT, band)
+    code = encode([parse_term("p1^2")])
+    rows = np.arange(300, 1800)
+    windows = shooting_windows(n, rows, rows[::2], window_length(f0, DT))
+
+    def score(stiffness, p, v, offset=True):
+        return windowed_errors(M, c, stiffness, code, [a2], 1, force, p[:, None], v[:, None], p,
+                               windows, DT, offset=offset).nmse[0]
+
+    assert score(k, sol.y[0], sol.y[1], offset=False) < 1e-8
+    biased = score(k, p, v)
+    assert biased < score(k, p, v, offset=False) / 100.0
+    assert biased < score(1.002 * k, p, v) / 3.0
