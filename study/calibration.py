@@ -104,11 +104,12 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None) -> dict:
 
 
 def physical_truth(spec: DatasetSpec, kind: str, prepared: Prepared,
-                   data: ShootingData) -> dict[str, float | None]:
+                   data: ShootingData, steps: bool = False) -> dict[str, float | None]:
     """The wing's physical and projected truths on its exact modal coordinates (module docstring).
 
     The noise-free burst is integrated again to keep every degree of freedom; ``physical_exact``,
-    ``physical_windows`` and ``truth_exact`` are scored on ``data``'s windows and samples.
+    ``physical_windows`` and ``truth_exact`` are scored on ``data``'s windows and samples. With
+    ``steps``, the steps between (:data:`DECOMPOSITION`) as well.
     """
     rig = _rig("wing")
     burst, n = _physical_burst(spec, kind)
@@ -131,13 +132,61 @@ def physical_truth(spec: DatasetSpec, kind: str, prepared: Prepared,
     flexible = slice(N_RIGID, N_RIGID + 5)
     p_band, v_band = band_limit(p3, dt, band), band_limit(v3, dt, band)
     dataset = prepared.dataset
-    return {"physical_exact": _truth_error(shooting(p3, v3, 1), truth.terms, truth.c, truth.k,
-                                           offset=False),
-            "physical_windows": _truth_error(shooting(p_band, v_band, 1), truth.terms, truth.c,
-                                             truth.k),
-            "truth_exact": _truth_error(shooting(p_all[:, flexible], v_all[:, flexible], spec.mode),
-                                        dataset.truth, dataset.truth_linear["c"],
-                                        dataset.truth_linear["k"], offset=False)}
+    projected = (dataset.truth, dataset.truth_linear["c"], dataset.truth_linear["k"])
+    out = {"physical_exact": _truth_error(shooting(p3, v3, 1), truth.terms, truth.c, truth.k,
+                                          offset=False),
+           "physical_windows": _truth_error(shooting(p_band, v_band, 1), truth.terms, truth.c,
+                                            truth.k),
+           "truth_exact": _truth_error(shooting(p_all[:, flexible], v_all[:, flexible], spec.mode),
+                                       *projected, offset=False)}
+    if not steps:
+        return out
+    # the band's lower edge only, then the exact part below it put back (an offset that follows)
+    high = (band[0], 1.0 / dt)
+    below_p, below_v = p3 - band_limit(p3, dt, high), v3 - band_limit(v3, dt, high)
+    out["physical_band_no_offset"] = _truth_error(shooting(p_band, v_band, 1), truth.terms,
+                                                  truth.c, truth.k, offset=False)
+    out["physical_band_exact_below"] = _truth_error(
+        shooting(p_band + below_p, v_band + below_v, 1), truth.terms, truth.c, truth.k,
+        offset=False)
+    five = rig.modal_truth((1, 2, 3, 4, 5))[spec.mode - 1]
+    five = ({n: a for n, a in five.terms.items() if a}, five.c, five.k)
+    out["truth5_exact"] = _truth_error(shooting(p_all[:, flexible], v_all[:, flexible],
+                                                spec.mode), *five, offset=False)
+    unmix = np.linalg.pinv(rig.modes(5).shapes).T
+    sensors_p = (response.x - rig.x_eq) @ rig.sensors.T @ unmix
+    sensors_v = response.v @ rig.sensors.T @ unmix
+    out["truth_sensors"] = _truth_error(shooting(sensors_p, sensors_v, spec.mode), *projected,
+                                        offset=False)
+    out["truth5_sensors"] = _truth_error(shooting(sensors_p, sensors_v, spec.mode), *five,
+                                         offset=False)
+    out["truth5_clean"] = _truth_error(clean_data(prepared, data), *five)
+    return out
+
+
+DECOMPOSITION = (
+    ("physical_exact", "physical truth, exact coordinates of every mode, no band, no offset"),
+    ("physical_band_no_offset", "physical truth, band-limited coordinates, no offset"),
+    ("physical_windows", "physical truth, band-limited coordinates, offsets (the measure)"),
+    ("physical_band_exact_below", "physical truth, band-limited + the exact part below the band"),
+    ("truth5_exact", "five-mode truth, exact coordinates of modes 1-5, no band, no offset"),
+    ("truth_exact", "projected truth (modes 1-3), exact coordinates, no band, no offset"),
+    ("truth5_sensors", "five-mode truth, pseudo-inverse of the exact sensor displacements"),
+    ("truth_sensors", "projected truth, pseudo-inverse of the exact sensor displacements"),
+    ("truth5_clean", "five-mode truth, noise-free record (transform, integration, offsets)"),
+    ("truth_windows_clean", "projected truth, noise-free record (transform, integration, offsets)"),
+    ("truth_windows", "projected truth, noisy record (the calibration's truth column)"),
+    ("noise_windows", "noise only"))
+"""The steps of :func:`decomposition`, from the ideal chain to the real one: (key, meaning)."""
+
+
+def decomposition(spec: DatasetSpec, kind: str) -> dict[str, float | None]:
+    """A wing record's truth scored step by step from the ideal chain to the real one."""
+    prepared = prepare(burst_dataset(spec, kind))
+    data = shooting_data(prepared.dataset.record, prepared.states, prepared.problem)
+    row = calibration_row(spec, kind)
+    return {**{key: row[key] for key in ("truth_windows", "truth_windows_clean", "noise_windows")},
+            **physical_truth(spec, kind, prepared, data, steps=True)}
 
 
 @lru_cache(maxsize=2)
@@ -392,11 +441,24 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m study.calibration [--quick] [--json]``."""
+    """``python -m study.calibration [--quick] [--json] [--decompose MODE KIND LEVEL]``."""
     parser = argparse.ArgumentParser(prog="python -m study.calibration")
     parser.add_argument("--quick", action="store_true", help="the default level only")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--decompose", nargs=3, metavar=("MODE", "KIND", "LEVEL"),
+                        help="one wing record's truth step by step, ideal chain to real chain")
     args = parser.parse_args(argv)
+    if args.decompose:
+        mode, kind, level = int(args.decompose[0]), args.decompose[1], float(args.decompose[2])
+        steps = decomposition(DatasetSpec(rig="wing", mode=mode, noise=0.01, seed=0,
+                                          level=level), kind)
+        if args.json:
+            print(json.dumps(steps, indent=1))
+        for key, meaning in () if args.json else DECOMPOSITION:
+            value = steps[key]
+            ratio = "" if value is None else f"  ({value / steps['noise_windows']:.3g}x noise)"
+            print(f"{meaning:<72} {_number(value):>10}{ratio}")
+        return 0
     rows = calibration_rows(args.quick)
     print(json.dumps(rows, indent=1) if args.json else calibration_table(rows))
     return 0
