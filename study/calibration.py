@@ -433,7 +433,11 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         + "Where the physical truth itself is not calibrated, the error measure is at fault "
         "(its band limit and constant offsets per window): "
         + ("; ".join(_label(r, "physical_windows") for r in v["measure"]) if v["measure"]
-           else "nowhere") + ".", ""])
+           else "nowhere") + ". `python -m study.calibration --decompose MODE KIND LEVEL` "
+        "scores one wing record's truths step by step from this ideal chain to the real one "
+        "(the band limit without offsets, the exact part below the band put back, the "
+        "five-mode truth, the pseudo-inverse of the exact sensor displacements, the noise-free "
+        "record).", ""])
     return text, {"rows": rows, "calibrated": len(good), "records": len(scored),
                   "measure_calibrated": len(v["measure_calibrated"]),
                   "wing_records": len(v["wing"]),

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nlrdm.model.terms import evaluate, parse_term
-from study.calibration import calibration_row, calibration_table
+from study.calibration import calibration_row, calibration_table, decomposition
 from study.harness import DatasetSpec
 from study.rigs.wing import wing_rig
 from study.rigs.wing_fe import N_RIGID, pylon_force
@@ -52,10 +52,15 @@ def test_wing_high_level_physical_truth_scores_within_the_noise_the_projected_tr
     """Wing mode 2, sine burst at 10x the default level: the physical truth (the pylon force
     through every FE mode) scored through the band limit and offsets is within 3x the noise-only
     score; the truth projected on the retained modes is not, and already fails on the exact
-    modal coordinates of the FE response (no measurement at all): the projection is the cause."""
-    row = calibration_row(DatasetSpec(rig="wing", mode=2, noise=0.01, seed=0, level=10.0), "sine")
-    noise = row["noise_windows"]
-    assert row["physical_exact"] < 0.2 * noise
-    assert row["physical_windows"] <= 3.0 * noise
-    assert row["truth_windows"] > 10.0 * noise
-    assert row["truth_exact"] > 10.0 * noise
+    modal coordinates of the FE response (no measurement at all): the projection is the cause.
+    The band limit alone (no offsets) ruins even the physical truth; the exact part below the
+    band put back restores it to the integrator's floor."""
+    steps = decomposition(DatasetSpec(rig="wing", mode=2, noise=0.01, seed=0, level=10.0), "sine")
+    noise = steps["noise_windows"]
+    assert steps["physical_exact"] < 0.2 * noise
+    assert steps["physical_windows"] <= 3.0 * noise
+    assert steps["physical_band_no_offset"] > 100.0 * noise
+    assert steps["physical_band_exact_below"] < 0.2 * noise
+    assert steps["truth_windows"] > 10.0 * noise
+    assert steps["truth_exact"] > 10.0 * noise
+    assert steps["truth5_exact"] < steps["truth_exact"]
