@@ -24,7 +24,8 @@ that is miscalibrated from a projected truth that is not the truth:
 
 * ``physical_exact``: the PHYSICAL truth (the pylon force through every mode of the model,
   :meth:`~study.rigs.wing.WingRig.pylon_equation`) on the exact modal coordinates of the
-  model's response, no band limit, no offsets: the integrator's floor;
+  model's response, no band limit, no offsets: the simulation's own floor (RK4 on inputs and
+  force sampled at the record's rate);
 * ``physical_windows``: the same truth on those coordinates band-limited by the record's
   integration band, with the per-window offsets estimated: what the error measure itself
   (band limit and offset estimate) costs a truth that is exact;
@@ -398,7 +399,8 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         "`physical truth, exact coordinates`: the pylon force through every mode of the model "
         "(exact: the mode's equation in its own coordinate and the two pylon deflections the "
         "other modes give), on the exact modal coordinates of the model's response, with no "
-        "band limit and no offset: the integrator's floor. `physical truth, windows`: the same "
+        "band limit and no offset: the simulation's own floor (RK4 on inputs and force sampled "
+        "at the record's rate). `physical truth, windows`: the same "
         "truth on those coordinates band-limited by the record's integration band, with the "
         "offsets estimated as above: what the error measure itself costs an exact truth "
         "(`physical ratio`: over the noise only). `truth, exact coordinates`: the projected "
@@ -410,8 +412,9 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         "",
         f"With the physical truth in place of the projected one on the wing: "
         f"{len(v['physical_truth_calibrated'])} of {len(scored)} records within "
-        f"{CALIBRATED:g}x the noise. The physical truth on exact coordinates scores "
-        + (f"{min(floor):.3g}x to {max(floor):.3g}x the noise (the integrator's floor)"
+        f"{CALIBRATED:g}x the noise (the wing's physical truth scored on noise-free coordinates, "
+        "the replica's truth on the noisy record). The physical truth on exact coordinates scores "
+        + (f"{min(floor):.3g}x to {max(floor):.3g}x the noise (the simulation's own floor)"
            if floor else "nothing (no wing record)")
         + f". The error measure is calibrated against the physical truth on "
         f"{len(v['measure_calibrated'])} of {len(v['wing'])} wing records; on "

@@ -54,7 +54,7 @@ def test_wing_high_level_physical_truth_scores_within_the_noise_the_projected_tr
     score; the truth projected on the retained modes is not, and already fails on the exact
     modal coordinates of the FE response (no measurement at all): the projection is the cause.
     The band limit alone (no offsets) ruins even the physical truth; the exact part below the
-    band put back restores it to the integrator's floor."""
+    band put back restores it to the simulation's own floor."""
     steps = decomposition(DatasetSpec(rig="wing", mode=2, noise=0.01, seed=0, level=10.0), "sine")
     noise = steps["noise_windows"]
     assert steps["physical_exact"] < 0.2 * noise
