@@ -46,10 +46,10 @@ from functools import lru_cache
 import numpy as np
 
 from nlrdm.errors import IntegrationError, NlrdmError
-from nlrdm.metrics import nmse, nmse_from_sse
+from nlrdm.metrics import nmse
 from nlrdm.model.equation import ModalEquation
 from nlrdm.nonlinear.identify import shooting_data
-from nlrdm.nonlinear.selection.by_simulation import ShootingData, models_errors
+from nlrdm.nonlinear.selection.by_simulation import ShootingData
 from nlrdm.nonlinear.states import modal_states
 from nlrdm.nonlinear.transform import band_limit, to_modal
 from nlrdm.simulation.models import simulate_mode
@@ -61,7 +61,9 @@ from study.harness import (
     Prepared,
     _clean_burst,
     _rig,
+    equation_windows,
     make_dataset,
+    noise_only_windows,
     prepare,
 )
 from study.rigs.burst import DEFAULT_LEVELS, KINDS, appropriated_burst, default_kind, true_pattern
@@ -89,16 +91,16 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None) -> dict:
     dataset, states = prepared.dataset, prepared.states
     data = shooting_data(dataset.record, states, prepared.problem)
     linear = dataset.truth_linear
-    truth = _truth_error(data, dataset.truth, linear["c"], linear["k"])
-    plain = _truth_error(data, dataset.truth, linear["c"], linear["k"], offset=False)
+    truth = equation_windows(data, dataset.truth, linear["c"], linear["k"])
+    plain = equation_windows(data, dataset.truth, linear["c"], linear["k"], offset=False)
     row = {**label, "windows": data.windows.n_windows, "truth_windows": truth,
            "truth_windows_no_offset": plain, "truth5_windows": None,
-           "noise_windows": noise_only(prepared, data), "truth_whole": truth_whole(prepared),
-           "truth_windows_clean": _truth_error(clean_data(prepared, data), dataset.truth,
+           "noise_windows": noise_only_windows(prepared, data), "truth_whole": truth_whole(prepared),
+           "truth_windows_clean": equation_windows(clean_data(prepared, data), dataset.truth,
                                                linear["c"], linear["k"])}
     if spec.rig == "wing":
         five = _rig("wing").modal_truth((1, 2, 3, 4, 5))[spec.mode - 1]
-        row["truth5_windows"] = _truth_error(data, {n: a for n, a in five.terms.items() if a},
+        row["truth5_windows"] = equation_windows(data, {n: a for n, a in five.terms.items() if a},
                                              five.c, five.k)
         row.update(physical_truth(spec, kind, prepared, data))
     return row
@@ -134,34 +136,34 @@ def physical_truth(spec: DatasetSpec, kind: str, prepared: Prepared,
     p_band, v_band = band_limit(p3, dt, band), band_limit(v3, dt, band)
     dataset = prepared.dataset
     projected = (dataset.truth, dataset.truth_linear["c"], dataset.truth_linear["k"])
-    out = {"physical_exact": _truth_error(shooting(p3, v3, 1), truth.terms, truth.c, truth.k,
+    out = {"physical_exact": equation_windows(shooting(p3, v3, 1), truth.terms, truth.c, truth.k,
                                           offset=False),
-           "physical_windows": _truth_error(shooting(p_band, v_band, 1), truth.terms, truth.c,
+           "physical_windows": equation_windows(shooting(p_band, v_band, 1), truth.terms, truth.c,
                                             truth.k),
-           "truth_exact": _truth_error(shooting(p_all[:, flexible], v_all[:, flexible], spec.mode),
+           "truth_exact": equation_windows(shooting(p_all[:, flexible], v_all[:, flexible], spec.mode),
                                        *projected, offset=False)}
     if not steps:
         return out
     # the band's lower edge only, then the exact part below it put back (an offset that follows)
     high = (band[0], 1.0 / dt)
     below_p, below_v = p3 - band_limit(p3, dt, high), v3 - band_limit(v3, dt, high)
-    out["physical_band_no_offset"] = _truth_error(shooting(p_band, v_band, 1), truth.terms,
+    out["physical_band_no_offset"] = equation_windows(shooting(p_band, v_band, 1), truth.terms,
                                                   truth.c, truth.k, offset=False)
-    out["physical_band_exact_below"] = _truth_error(
+    out["physical_band_exact_below"] = equation_windows(
         shooting(p_band + below_p, v_band + below_v, 1), truth.terms, truth.c, truth.k,
         offset=False)
     five = rig.modal_truth((1, 2, 3, 4, 5))[spec.mode - 1]
     five = ({n: a for n, a in five.terms.items() if a}, five.c, five.k)
-    out["truth5_exact"] = _truth_error(shooting(p_all[:, flexible], v_all[:, flexible],
+    out["truth5_exact"] = equation_windows(shooting(p_all[:, flexible], v_all[:, flexible],
                                                 spec.mode), *five, offset=False)
     unmix = np.linalg.pinv(rig.modes(5).shapes).T
     sensors_p = (response.x - rig.x_eq) @ rig.sensors.T @ unmix
     sensors_v = response.v @ rig.sensors.T @ unmix
-    out["truth_sensors"] = _truth_error(shooting(sensors_p, sensors_v, spec.mode), *projected,
+    out["truth_sensors"] = equation_windows(shooting(sensors_p, sensors_v, spec.mode), *projected,
                                         offset=False)
-    out["truth5_sensors"] = _truth_error(shooting(sensors_p, sensors_v, spec.mode), *five,
+    out["truth5_sensors"] = equation_windows(shooting(sensors_p, sensors_v, spec.mode), *five,
                                          offset=False)
-    out["truth5_clean"] = _truth_error(clean_data(prepared, data), *five)
+    out["truth5_clean"] = equation_windows(clean_data(prepared, data), *five)
     return out
 
 
@@ -207,14 +209,6 @@ def _physical_burst(spec: DatasetSpec, kind: str):
     return _kind_burst(spec.rig, spec.mode, spec.level, kind, spec.decay)
 
 
-def _truth_error(data: ShootingData, terms: dict, c: float, k: float,
-                 offset: bool = True) -> float | None:
-    names = list(terms)
-    error = models_errors(data, names, np.array([c]), np.array([k]),
-                          np.array([[terms[n] for n in names]]), offset=offset)
-    return None if error.diverged[0] else float(error.nmse[0])
-
-
 def burst_dataset(spec: DatasetSpec, kind: str) -> Dataset:
     """The dataset of ``spec`` driven by a ``kind`` burst (the harness' own for the default kind).
 
@@ -244,17 +238,6 @@ def clean_data(prepared: Prepared, data: ShootingData) -> ShootingData:
     r = dataset.spec.mode - 1
     return replace(data, force=dataset.clean.force[:, r], p_inputs=clean.p, v_inputs=clean.v,
                    measured=clean.p_band[:, r])
-
-
-def noise_only(prepared: Prepared, data: ShootingData) -> float:
-    """NMSE (%) of the noisy against the noise-free displacement on the windows' scored samples."""
-    rows = _scored_rows(data)
-    error = np.sum((data.measured[rows] - clean_data(prepared, data).measured[rows]) ** 2)
-    return float(nmse_from_sse(np.array([error]), data.measured[rows])[0])
-
-
-def _scored_rows(data: ShootingData) -> np.ndarray:
-    return np.flatnonzero(data.windows.covered() & data.windows.scored)
 
 
 def truth_whole(prepared: Prepared) -> float | None:

@@ -51,6 +51,7 @@ from threadpoolctl import threadpool_limits
 from baselines import METHODS, fit_pysindy_model
 from baselines._path import choose_by_simulation_on_path, path_errors, refit_models
 from nlrdm.errors import NlrdmError, OptionError
+from nlrdm.metrics import nmse_from_sse
 from nlrdm.model.terms import evaluate, parse_term
 from nlrdm.nonlinear.identify import (
     candidate_terms,
@@ -59,7 +60,7 @@ from nlrdm.nonlinear.identify import (
     simulation_scores,
 )
 from nlrdm.nonlinear.regression import RegressionProblem, Selection, split_samples
-from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE, ShootingData
+from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE, ShootingData, models_errors
 from nlrdm.nonlinear.selection.rules import describe_rule
 from nlrdm.nonlinear.states import ModalStates, modal_states
 from nlrdm.nonlinear.transform import band_limit, to_modal
@@ -264,6 +265,8 @@ class Score:
     rule: str = "equation"
     split: str = "random"
     front: tuple = ()
+    noise_windows: float | None = None
+    truth_windows: float | None = None
 
     def to_dict(self) -> dict:
         """Plain dict for JSON."""
@@ -595,6 +598,40 @@ def scored_front(prepared: Prepared, selection: Selection, path: PathModels) -> 
     return tuple(rows)
 
 
+def equation_windows(data: ShootingData, terms: dict, c: float, k: float,
+                     offset: bool = True) -> float | None:
+    """Windowed simulation NMSE (%) of one equation given by ``c``, ``k`` and ``terms``
+    (``None`` if it diverged)."""
+    names = list(terms)
+    error = models_errors(data, names, np.array([c]), np.array([k]),
+                          np.array([[terms[n] for n in names]]), offset=offset)
+    return None if error.diverged[0] else float(error.nmse[0])
+
+
+def noise_only_windows(prepared: Prepared, data: ShootingData) -> float:
+    """NMSE (%) of the noisy against the noise-free displacement on the windows' scored samples:
+    what the measurement noise alone gives the windowed simulation error."""
+    dataset = prepared.dataset
+    clean = modal_states(dataset.clean, band_hz=prepared.states.band_hz, start=dataset.t1)
+    r = dataset.spec.mode - 1
+    rows = np.flatnonzero(data.windows.covered() & data.windows.scored)
+    error = np.sum((data.measured[rows] - clean.p_band[rows, r]) ** 2)
+    return float(nmse_from_sse(np.array([error]), data.measured[rows])[0])
+
+
+def with_references(prepared: Prepared, scores: Sequence[Score]) -> list[Score]:
+    """``scores`` with the split's ``noise_windows`` (noise-only windowed NMSE) and
+    ``truth_windows`` (the exact equation's windowed NMSE) filled in: the resolution and the
+    reference of the windowed error on these validation windows."""
+    data = prepared.shooting
+    if data is None:
+        return list(scores)
+    linear = prepared.dataset.truth_linear
+    noise = noise_only_windows(prepared, data)
+    truth = equation_windows(data, prepared.dataset.truth, linear["c"], linear["k"])
+    return [replace(score, noise_windows=noise, truth_windows=truth) for score in scores]
+
+
 def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
                 rules: Sequence[str] = ("equation",)) -> list[Score]:
     """Run every method on the one problem of ``prepared`` and score each the same way.
@@ -686,7 +723,7 @@ def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None,
                 rows += [failed_score(spec, method, "", 0.0, error, rule, split)
                          for rule in rules for method in methods]
                 continue
-            rows += run_methods(prepared, methods, rules)
+            rows += with_references(prepared, run_methods(prepared, methods, rules))
     return rows
 
 
