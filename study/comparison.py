@@ -19,6 +19,10 @@ from scipy.stats import rankdata
 
 from nlrdm.io.write import write_json
 from nlrdm.plotting.files import save_figure
+from study.front import explain as explain_front
+from study.front import per_dataset as front_per_dataset
+from study.front import summary as front_summary
+from study.front import table as front_table
 from study.harness import (
     METHOD_NAMES,
     NONLINEAR_MODES,
@@ -35,6 +39,21 @@ SWEEP_METHODS = tuple(m for m in METHOD_NAMES if m != "pysindy_model")
 NOISE = 0.01
 TIE = 0.01
 """Relative difference in median simulation NMSE under which two methods count as tied."""
+RESOLUTION = 1.0
+"""Resolution of the windowed simulation error, in units of the record's noise-only windowed NMSE.
+
+Two models whose windowed NMSE differ by less than ``RESOLUTION`` times what the measurement
+noise alone gives on the same validation windows (``Score.noise_windows``, the calibration's
+noise-only score) are tied in the resolved ranking (:func:`resolved_ranking`). The noise-only
+score is the floor no model goes below, and the exact equation itself reads above it (by how much
+on these data, ``truth_windows`` beside ``noise_windows``, the report says from the run). The
+factor 1 is a declared convention, not a derived confidence bound: a model difference smaller
+than what the noise alone puts into the score is not counted as a difference. The resolved
+ranking is also given at :data:`RESOLUTION_CHECKS` times it, 0 being the strict order, so that
+the answer can be seen against the factor.
+"""
+RESOLUTION_CHECKS = (0.0, 0.1, 0.5, 1.0, 2.0)
+"""Resolutions (x noise-only windowed NMSE) the resolved ranking is also reported at."""
 
 
 @dataclass(frozen=True)
@@ -209,6 +228,63 @@ def ranking(rows: Sequence[Score], methods: Sequence[str], key=_simulation_key) 
     return [{"method": m, "mean_rank": float(np.mean(ranks[m]))} for m in order]
 
 
+def resolved_ranks(values: Sequence[float], resolution: float) -> np.ndarray:
+    """Rank of each value: 1 + how many values are lower by more than ``resolution``.
+
+    Ties are therefore everything the resolution cannot separate, without transitivity (``a`` and
+    ``c`` may both tie with ``b`` and not with each other); ``inf`` (diverged) ties with ``inf``
+    and is beaten by every finite value.
+    """
+    v = np.asarray(values, dtype=float)
+    return 1 + np.sum(v[None, :] < v[:, None] - resolution, axis=1)
+
+
+def resolved_ranking(rows: Sequence[Score], methods: Sequence[str], resolution: float = RESOLUTION,
+                     key=_windowed_key) -> list[dict]:
+    """Methods by mean resolved rank (:func:`resolved_ranks`) of ``key`` over datasets.
+
+    On each dataset the resolution is ``resolution`` times the dataset's noise-only windowed NMSE
+    (0 where it is unknown). Each entry: ``method``, ``mean_rank``, ``first_share`` (share of
+    datasets where no method is better by more than the resolution), ``beaten`` (datasets where
+    some method is).
+    """
+    datasets = list(dict.fromkeys(r.dataset for r in rows))
+    ranks = {m: [] for m in methods}
+    for name in datasets:
+        sub = {r.method: r for r in rows if r.dataset == name}
+        noise = next((r.noise_windows for r in sub.values() if r.noise_windows is not None), 0.0)
+        values = resolved_ranks([key(sub[m]) if m in sub else np.inf for m in methods],
+                                resolution * noise)
+        for m, value in zip(methods, values):
+            ranks[m].append(int(value))
+    order = sorted(methods, key=lambda m: np.mean(ranks[m]))
+    return [{"method": m, "mean_rank": float(np.mean(ranks[m])),
+             "first_share": float(np.mean([r == 1 for r in ranks[m]])),
+             "beaten": int(sum(r > 1 for r in ranks[m]))} for m in order]
+
+
+def resolution_context(rows: Sequence[Score]) -> dict:
+    """The resolution's factor and, over datasets, the noise-only windowed NMSE and the exact
+    equation's windowed NMSE as a multiple of it (medians, extremes; ``None`` if unknown)."""
+    per = {r.dataset: r for r in rows if r.noise_windows is not None}
+    noise = [r.noise_windows for r in per.values()]
+    ratio = [r.truth_windows / r.noise_windows for r in per.values()
+             if r.truth_windows is not None and r.noise_windows > 0]
+    return {"factor": RESOLUTION, "checks": list(RESOLUTION_CHECKS), "datasets": len(per),
+            "noise_windows_median": _median(noise),
+            "truth_over_noise_median": _median(ratio),
+            "truth_over_noise_min": min(ratio) if ratio else None,
+            "truth_over_noise_max": max(ratio) if ratio else None,
+            "truth_within_twice_noise": sum(x <= 2.0 for x in ratio)}
+
+
+def place(entries: Sequence[dict], method: str = "exhaustive") -> tuple[int, bool]:
+    """(place of ``method`` in a ranking, whether it is tied with the first: equal mean rank)."""
+    order = [e["method"] for e in entries]
+    mine = entries[order.index(method)]["mean_rank"]
+    return order.index(method) + 1, mine <= entries[0]["mean_rank"] + 1e-9
+
+
 def agreement(rows: Sequence[Score], method: str, reference: str = "exhaustive") -> float:
     """Share of datasets where ``method`` selected exactly the terms ``reference`` selected."""
     chosen = {r.dataset: set(r.terms) for r in _by(rows, reference)}
@@ -267,14 +343,25 @@ def summarize(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]], plan
                          "kept": _median([_simulation_key(r) for r in _by(rows, m)
                                           if r.error is None and r.forced["c"] != 0.0])}
                      for m in present}
+    cases = explain_front(rows, "equation", RESOLUTION)
     return {"methods": methods, "ranking": ranking(rows, present),
-            "ranking_equation": ranking(rows, present, _equation_key), "datasets": groups,
+            "ranking_equation": ranking(rows, present, _equation_key),
+            "ranking_resolved": resolved_ranking(rows, present),
+            "resolution": resolution_context(rows),
+            "front_explanation": {"rule": "equation", "split": "random", "resolution": RESOLUTION,
+                                  "summary": front_summary(cases),
+                                  "datasets": front_per_dataset(cases), "cases": cases},
+            "datasets": groups,
             "damping_split": damping_split,
             "sweeps": sweeps,
             "rules": {"seeds": list(plan.seeds), "sweep_seeds": list(plan.sweep_seeds),
                       "noise": NOISE, "library": "cubic (Eq. 14)",
                       "ranking": "mean over datasets of the rank of validation simulation NMSE "
                                  "(unstable last, ties averaged)",
+                      "ranking_resolved": "mean over datasets of 1 + the number of methods whose "
+                                          "windowed simulation NMSE is lower by more than "
+                                          f"{RESOLUTION:g} x the dataset's noise-only windowed "
+                                          "NMSE",
                       "relevant_term": "RMS of A_true*term over the fitted samples above the "
                                        "noise RMS of the target"}}
 
@@ -322,6 +409,10 @@ def summarize_variants(rows: Sequence[Score]) -> dict:
             "rule": rule, "split": split,
             "ranking": ranking(sub, present),
             "ranking_windowed": ranking(sub, present, _windowed_key),
+            "ranking_resolved": resolved_ranking(sub, present),
+            "ranking_resolved_checks": {f"{f:g}": resolved_ranking(sub, present, f)
+                                        for f in RESOLUTION_CHECKS},
+            "front_explanation": front_summary(explain_front(sub, rule, RESOLUTION)),
             "methods": {m: {**aggregate(_by(sub, m)), "same_terms_as_exhaustive": agreement(sub, m),
                             "front_check": front_check(sub, m) if m != "exhaustive" else None}
                         for m in present},
@@ -409,7 +500,13 @@ def markdown(results: dict, figures: Sequence[tuple[str, str]], plan: Plan) -> s
         "true contribution over the fitted samples exceeds the noise RMS of the target; precision "
         "and recall are over relevant terms in the library; coefficient errors are relative, of "
         "`c`, `k` and the direct nonlinear terms. The ranking is the mean rank of the validation "
-        "simulation NMSE over datasets (unstable models last).",
+        "simulation NMSE over datasets (unstable models last). Beside it, the *resolved* rank: on "
+        "each dataset a method's rank is 1 + the number of methods whose windowed (calibrated) "
+        "simulation NMSE is lower than its own by more than the resolution, "
+        f"{RESOLUTION:g} x the dataset's noise-only windowed NMSE (what the noise alone gives on "
+        "the same validation windows); differences below it are ties. The factor is a declared "
+        "convention; the ranking at other factors is given below. In brackets, the share of "
+        "datasets where no method is resolvably better.",
         "",
         _ranking_table(results),
         "",
@@ -419,6 +516,7 @@ def markdown(results: dict, figures: Sequence[tuple[str, str]], plan: Plan) -> s
     for name, caption in figures:
         lines += [f"![{caption}]({name})", "", f"*{caption}*", ""]
     lines += _variants_markdown(results)
+    lines += _front_markdown(results)
     lines += ["### Discussion", ""] + [f"- {s}" for s in discussion(results)] + [""]
     return "\n".join(lines)
 
@@ -473,32 +571,119 @@ def _variants_markdown(results: dict) -> list[str]:
     return lines
 
 
+def _front_markdown(results: dict) -> list[str]:
+    """The default rule's cases where a path method's model simulated better than the search's
+    choice: why the rule missed it (per dataset), and the resolved ranking at every factor."""
+    explanation = results.get("front_explanation")
+    if not explanation:
+        return []
+    total = explanation["summary"]
+    lines = [
+        "### Where a path method beat the search's choice: the front, and why the rule missed it",
+        "",
+        "Under the default rule (equation-error tolerance, random half split), every (dataset, "
+        "method) case where a method's model simulates better than the exhaustive search's "
+        "choice over the whole record, or by the windowed error by more than the resolution. Per "
+        "dataset, the best such method (several named: the same model); the search's choice (the "
+        "smallest front size within the threshold, best validation equation NMSE x (1 + 0.05) + "
+        "1e-4 %); the front's model of the winner's size, and whether it is the winner's subset; "
+        "*resolved?*: whether the windowed error puts the winner ahead of the choice by more than "
+        "the resolution; the front's model with the lowest whole-record error (the one that "
+        "would have won); the reason. Every case, with its numbers, is in `results.json` under "
+        "`front_explanation.cases`.",
+        "",
+        _front_sentence(total),
+        "",
+    ]
+    if explanation["datasets"]:
+        lines += [front_table(explanation["datasets"]), ""]
+    lines += _resolution_table(results.get("variants") or {}) + [""]
+    return lines
+
+
+def _front_sentence(total: dict) -> str:
+    """The summary of the front explanation in one sentence, from its counts."""
+    if not total["cases"]:
+        return "No path method's model simulated better than the search's choice."
+    reasons = total["reasons"]
+    text = {"smaller_size": "the rule picked a smaller size (the front held the winner's size, "
+                            "as good, within the tolerance)",
+            "larger_size": "the rule picked a larger size (the equation error rejected the "
+                           "front's model of the winner's size)",
+            "subset_differs": "the front's subset of that size differs and simulates worse",
+            "own_coefficients": "the same subset with the method's own coefficients"}
+    parts = [f"{reasons[r]['cases']} {text[r]} ({reasons[r]['windowed_resolved']} resolved)"
+             for r in text if reasons[r]["cases"]]
+    return (f"{total['cases']} cases on {total['datasets']} datasets ({total['whole_better']} "
+            f"better over the whole record); the windowed error resolves the winner as better in "
+            f"{total['windowed_resolved']} of them, the other {total['below_resolution']} are "
+            f"below the resolution (or the windowed error puts the search's choice ahead). By "
+            f"reason: {'; '.join(parts)}.")
+
+
+def _resolution_table(variants: dict) -> list[str]:
+    """Place of the exhaustive search, and the leader, by the resolved ranking at each factor."""
+    rows = [(label, v) for label, v in variants.items() if v.get("ranking_resolved_checks")]
+    if not rows:
+        return []
+    factors = list(rows[0][1]["ranking_resolved_checks"])
+    lines = ["Resolved ranking (windowed simulation NMSE, ties below the factor x the noise-only "
+             "score) at every factor: place of the exhaustive search (its mean rank; the first's "
+             "mean rank and name). Factor 0 is the strict order (ties only when equal).", "",
+             "| rule/split | " + " | ".join(f"x {f}" for f in factors) + " |",
+             "|---|" + "---|" * len(factors)]
+    for label, v in rows:
+        cells = []
+        for f in factors:
+            entries = v["ranking_resolved_checks"][f]
+            where, tied = place(entries)
+            mine = next(e for e in entries if e["method"] == "exhaustive")["mean_rank"]
+            first = entries[0]
+            cells.append(f"{where}{' (tied first)' if tied and where > 1 else ''} "
+                         f"({mine:.2f}; {first['method']} {first['mean_rank']:.2f})")
+        lines.append(f"| `{label}` | " + " | ".join(cells) + " |")
+    return lines
+
+
 def _variant_table(variant: dict) -> str:
-    head = ("| rank | method | mean rank | mean rank windowed | median windowed simulation NMSE | "
+    head = ("| rank | method | mean rank | mean rank windowed | mean rank windowed, resolved "
+            "(first on) | median windowed simulation NMSE | "
             "median whole-record simulation NMSE | median equation NMSE | mean terms | stable | "
             "same terms as exhaustive |")
     windowed = {e["method"]: e["mean_rank"] for e in variant["ranking_windowed"]}
+    resolved = {e["method"]: e for e in variant.get("ranking_resolved", ())}
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for place, entry in enumerate(variant["ranking"], start=1):
         a = variant["methods"][entry["method"]]
         lines.append(
             f"| {place} | {entry['method']} | {entry['mean_rank']:.2f} | "
-            f"{windowed[entry['method']]:.2f} | {_pct(a['nmse_simulation_windowed_median'])} | "
+            f"{windowed[entry['method']]:.2f} | {_resolved_cell(resolved.get(entry['method']))} | "
+            f"{_pct(a['nmse_simulation_windowed_median'])} | "
             f"{_pct(a['nmse_simulation_median'])} | {_pct(a['nmse_equation_median'])} | "
             f"{_num(a['terms_mean'])} | {_num(a['stable_share'])} | "
             f"{_num(a['same_terms_as_exhaustive'])} |")
     return "\n".join(lines)
 
 
+def _resolved_cell(entry: dict | None) -> str:
+    """``"1.35 (82 %)"``: mean resolved rank and the share of datasets where it is first."""
+    if entry is None:
+        return "-"
+    return f"{entry['mean_rank']:.2f} ({100 * entry['first_share']:.0f} %)"
+
+
 def _ranking_table(results: dict) -> str:
-    head = ("| rank | method | mean rank | median equation NMSE | median simulation NMSE | "
+    head = ("| rank | method | mean rank | mean rank windowed, resolved (first on) | "
+            "median equation NMSE | median simulation NMSE | "
             "stable | precision | recall | exact | direct coef. error | c, k error | "
             "same terms as exhaustive | median s |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    resolved = {e["method"]: e for e in results.get("ranking_resolved", ())}
     for place, entry in enumerate(results["ranking"], start=1):
         a = results["methods"][entry["method"]]
         lines.append(
             f"| {place} | {entry['method']} | {entry['mean_rank']:.2f} | "
+            f"{_resolved_cell(resolved.get(entry['method']))} | "
             f"{_pct(a['nmse_equation_median'])} | {_pct(a['nmse_simulation_median'])} | "
             f"{_num(a['stable_share'])} | {_num(a['precision_mean'])} | {_num(a['recall_mean'])} | "
             f"{_num(a['exact_recovery_share'])} | {_num(a['coef_error_direct_median'], 3)} | "
@@ -581,35 +766,89 @@ def _trust(results: dict) -> list[str]:
             if all((a["nmse_simulation_median"] or np.inf) > 5.0 for a in g["methods"].values())]
     leads = sum(p == 1 for p in places)
     leaders = sorted({v["ranking"][0]["method"] for v in variants.values()})
-    spreads = [max(e["mean_rank"] for e in v["ranking"] if e["method"] in SWEEP_METHODS)
-               - min(e["mean_rank"] for e in v["ranking"] if e["method"] in SWEEP_METHODS)
-               for v in variants.values()]
     last = sorted({v["ranking"][-1]["method"] for v in variants.values()})
     windowed = [a["nmse_simulation_windowed_median"] for v in variants.values()
                 for m, a in v["methods"].items()
                 if m in SWEEP_METHODS and a["nmse_simulation_windowed_median"] is not None]
     ratio = max(windowed) / min(windowed) if windowed and min(windowed) > 0 else float("inf")
-    advice = (f"Which to trust: the exhaustive search leads under {leads} of the {len(places)} "
-              f"rules and splits (its place: "
-              f"{', '.join(f'{label} {p}' for label, p in zip(variants, places))}); the leader "
-              f"changes with the rule and the split ({', '.join(leaders)}), and the mean ranks of "
-              f"the methods that choose on the shared problem lie within {max(spreads):.2f} of "
-              "each other, while the median windowed NMSE of their models differ by a factor "
-              f"{ratio:.2f} at most. On these data no such method is reliably better than "
-              "another: where they differ it is mostly in the size the rule picks (front check "
-              "above), so an engineer "
-              "should take the model of any of them, and simulate the candidates of neighbouring "
-              "sizes over the whole record before using one to predict.")
+    advice = (f"Which to trust: by the whole-record error the exhaustive search leads under "
+              f"{leads} of the {len(places)} rules and splits (its place: "
+              f"{', '.join(f'{label} {p}' for label, p in zip(variants, places))}; leaders: "
+              f"{', '.join(leaders)}), but that error is ill-conditioned (the calibration section: "
+              "the exact equation itself can read tens of percent on a chirp), and the median "
+              "windowed NMSE of the methods that choose on the shared problem differ by a factor "
+              f"{ratio:.3g} at most.")
+    advice += " " + _resolved_verdict(results, variants)
+    sentences.append(advice)
+    advice = ""
     if len(last) == 1:
-        advice += (f" {last[0]} ranks last under every rule and split: a pipeline of its own "
+        advice += (f"{last[0]} ranks last under every rule and split: a pipeline of its own "
                    "(its differentiation, its thresholds on every column, c included) is the one "
                    "not to trust.")
     if poor:
         advice += (f" No model should be trusted for simulation on {', '.join(poor)}: every method "
-                   "simulates above 5 % there while its equation error is small, so a good equation "
-                   "error alone is no licence to simulate.")
-    sentences.append(advice)
+                   "simulates above 5 % over the whole record there while its equation error is "
+                   "small, so a good equation error alone is no licence to simulate.")
+    if not advice:
+        return sentences
+    sentences.append(advice.strip())
     return sentences
+
+
+def _resolved_verdict(results: dict, variants: dict) -> str:
+    """Where the exhaustive search stands on the resolved windowed ranking, and what to do."""
+    context = results.get("resolution") or {}
+    resolved = {label: place(v["ranking_resolved"]) for label, v in variants.items()
+                if v.get("ranking_resolved")}
+    if not resolved:
+        return ""
+    first = [label for label, (where, tied) in resolved.items() if where == 1 or tied]
+    text = ("Resolved (windowed error, ties below "
+            f"{context.get('factor', RESOLUTION):g} x the noise-only score"
+            + (f", median {_pct(context['noise_windows_median'])}; the exact equation reads "
+               f"{context['truth_over_noise_min']:.3g} to {context['truth_over_noise_max']:.3g} "
+               f"times it, median {context['truth_over_noise_median']:.3g}"
+               if context.get("truth_over_noise_median") is not None else "")
+            + "), the exhaustive search places "
+            + ", ".join(f"{label} {where}{' (tied first)' if tied and where > 1 else ''}"
+                        for label, (where, tied) in resolved.items()) + ".")
+    default = variants.get("equation/random")
+    if default and default.get("ranking_resolved"):
+        entries = default["ranking_resolved"]
+        mine = next(e for e in entries if e["method"] == "exhaustive")
+        where, tied = place(entries)
+        n = default["methods"]["exhaustive"]["datasets"]
+        head = entries[0]
+        explanation = (results.get("front_explanation") or {}).get("summary") or {}
+        if where == 1 or tied:
+            text += (f" Under the default rule it is first or tied first (mean resolved rank "
+                     f"{mine['mean_rank']:.2f}, no method resolvably better on "
+                     f"{n - mine['beaten']} of {n} datasets): where a path method's model "
+                     "simulated better over the whole record, the calibrated error mostly cannot "
+                     "tell the two apart, so an engineer can take the search's model, and should "
+                     "judge any model by the windowed error, not the whole-record one.")
+        else:
+            text += (f" Under the default rule it is not first: mean resolved rank "
+                     f"{mine['mean_rank']:.2f} against {head['mean_rank']:.2f} ({head['method']}); "
+                     f"some method is resolvably better on {mine['beaten']} of {n} datasets.")
+            reasons = explanation.get("reasons") or {}
+            size = sum(reasons.get(r, {}).get("windowed_resolved", 0)
+                       for r in ("smaller_size", "larger_size"))
+            total = explanation.get("windowed_resolved", 0)
+            if total:
+                text += (f" Of the {total} resolved (dataset, method) cases, {size} are the size "
+                         "the equation-error rule picked from a front that held the winner's "
+                         f"model or one as good, {total - size} a different subset or coefficients "
+                         "(table above)")
+                text += (": the search's front is not the weakness, its equation-error "
+                         "tolerance is; choose along the front by the windowed error "
+                         "(`--select simulation`), or inspect the front's neighbouring sizes by "
+                         "it, before using a model to predict." if size >= total / 2 else
+                         ": there the equation error's best subset of a size is not the "
+                         "simulation's, and only simulating the candidates shows it.")
+    if first:
+        text += f" First or tied first by the resolved ranking under: {', '.join(first)}."
+    return text
 
 
 def _damping(results: dict) -> list[str]:

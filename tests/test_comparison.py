@@ -122,3 +122,77 @@ def test_variants_are_summarised_and_written_side_by_side():
     lines = comparison._variants_markdown({"variants": summary})
     assert "**simulation rule, block split** (`simulation/blocks`)" in lines
     json.dumps(summary, allow_nan=False)
+
+
+def test_resolved_ranks_tie_what_the_resolution_cannot_separate():
+    inf = float("inf")
+    ranks = comparison.resolved_ranks([1.0, 1.05, 1.3, inf, inf], 0.1)
+    # 1.05 is within 0.1 of 1.0: tied first; 1.3 is beaten by both; diverged models tie last
+    assert list(ranks) == [1, 1, 3, 4, 4]
+    assert list(comparison.resolved_ranks([1.0, 1.05, 1.3], 0.0)) == [1, 2, 3]
+    # no transitivity: 1.0 ~ 1.08 ~ 1.16, but 1.16 is beaten by 1.0
+    assert list(comparison.resolved_ranks([1.0, 1.08, 1.16], 0.1)) == [1, 1, 2]
+
+
+def test_resolved_ranking_takes_each_datasets_resolution_from_its_noise_only_score():
+    def row(method, dataset, windowed, noise):
+        return replace(_row(method, dataset, 1.0), nmse_simulation_windowed=windowed,
+                       noise_windows=noise)
+    rows = [row("exhaustive", "d1", 1.00, 0.1), row("forward", "d1", 0.95, 0.1),   # tied
+            row("exhaustive", "d2", 1.00, 0.01), row("forward", "d2", 0.95, 0.01)]  # resolved
+    result = {e["method"]: e for e in comparison.resolved_ranking(rows, ("exhaustive", "forward"))}
+    assert result["forward"]["mean_rank"] == 1.0 and result["forward"]["first_share"] == 1.0
+    assert result["exhaustive"]["mean_rank"] == 1.5 and result["exhaustive"]["beaten"] == 1
+    strict = {e["method"]: e["mean_rank"]
+              for e in comparison.resolved_ranking(rows, ("exhaustive", "forward"), 0.0)}
+    assert strict == {"exhaustive": 2.0, "forward": 1.0}
+    assert comparison.place(comparison.resolved_ranking(rows, ("exhaustive", "forward"))) == (2, False)
+
+
+def _model(size, equation, whole, terms=None):
+    return {"size": size, "terms": list(terms or [f"t{j}" for j in range(size)]),
+            "nmse_equation": equation, "nmse_simulation": whole,
+            "nmse_simulation_windowed": whole / 100}
+
+
+def test_front_explanation_names_the_reason_the_rule_missed_the_winner():
+    from study.front import classify, threshold
+    front = [_model(0, 1.0, 50.0), _model(1, 0.0102, 2.0), _model(2, 0.0100, 0.5),
+             _model(3, 0.0099, 0.8)]
+    limit = threshold(front)
+    assert limit == pytest.approx(0.0099 * 1.05 + 1e-4)
+    chosen = front[1]                      # smallest size within the threshold
+    # the winner is the front's own size-2 model: the rule stopped at the smaller size 1
+    reason, why = classify(front[2], chosen, front[2], limit)
+    assert reason == "smaller_size" and "smallest size within tolerance (1)" in why
+    # another size-2 subset, worse by equation error, better in simulation than the front's
+    other = _model(2, 0.0101, 0.3, terms=["t0", "x"])
+    reason, why = classify(other, chosen, front[2], limit)
+    assert reason == "subset_differs" and "front t1, winner x" in why
+    # a smaller winner: the front's size-0 model is far above the threshold
+    small = _model(0, 1.0, 1.0)
+    reason, why = classify(small, chosen, _model(0, 1.0, 0.9), limit)
+    assert reason == "larger_size" and "went on to size 1" in why
+    # the chosen subset itself, with other coefficients
+    own = {**chosen, "nmse_simulation": 1.0}
+    assert classify(own, chosen, chosen, limit)[0] == "own_coefficients"
+
+
+def test_front_explanation_flags_cases_below_the_resolution():
+    from study.front import explain, summary
+    front = (_model(0, 1.0, 50.0), _model(1, 0.0102, 2.0), _model(2, 0.0100, 0.5))
+    base = replace(_row("exhaustive", "d1", 2.0, terms=("t0",)), front=front,
+                   nmse_simulation_windowed=0.020, noise_windows=0.001)
+    close = replace(_row("forward", "d1", 0.5, terms=("t0", "t1")),
+                    nmse_simulation_windowed=0.0195, noise_windows=0.001)   # 0.0005 < 0.001
+    far = replace(_row("backward", "d1", 0.5, terms=("t0", "t1")),
+                  nmse_simulation_windowed=0.005, noise_windows=0.001)
+    worse = replace(_row("sindy", "d1", 3.0), nmse_simulation_windowed=0.03, noise_windows=0.001)
+    cases = explain([base, close, far, worse])
+    assert [(c["method"], c["windowed_resolved"], c["reason"]) for c in cases] == [
+        ("forward", False, "smaller_size"), ("backward", True, "smaller_size")]
+    assert cases[0]["front_best_whole"]["size"] == 2
+    counts = summary(cases)
+    assert counts["below_resolution"] == 1 and counts["reasons"]["smaller_size"]["cases"] == 2
+    text = comparison._front_sentence(counts)
+    assert "2 cases on 1 datasets" in text and "resolves the winner as better in 1" in text
