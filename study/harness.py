@@ -267,6 +267,7 @@ class Score:
     front: tuple = ()
     noise_windows: float | None = None
     truth_windows: float | None = None
+    path: tuple = ()
 
     def to_dict(self) -> dict:
         """Plain dict for JSON."""
@@ -632,6 +633,20 @@ def with_references(prepared: Prepared, scores: Sequence[Score]) -> list[Score]:
     return [replace(score, noise_windows=noise, truth_windows=truth) for score in scores]
 
 
+def path_rows(prepared: Prepared, path: PathModels) -> tuple[dict, ...]:
+    """Every model of a method's path: ``size`` (as its rule counts it), ``terms``,
+    ``nmse_equation`` (validation) and ``nmse_simulation_windowed`` (``None``: diverged or
+    collinear), so that another rule can be applied to the path afterwards."""
+    problem = prepared.problem
+    rows = []
+    for i, (columns, coefficients) in enumerate(path.models):
+        rows.append({"size": int(path.sizes[i]), "terms": [problem.names[j] for j in columns],
+                     "nmse_equation": (None if coefficients is None
+                                       else problem.score(columns, coefficients)),
+                     "nmse_simulation_windowed": path.windowed(i)})
+    return tuple(rows)
+
+
 def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
                 rules: Sequence[str] = ("equation",)) -> list[Score]:
     """Run every method on the one problem of ``prepared`` and score each the same way.
@@ -680,6 +695,8 @@ def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
         equation = score_selection(prepared, selection, method, digest, seconds,
                                    path.windowed(path.equation_choice) if path else None,
                                    "equation", front)
+        scored = path_rows(prepared, path) if path is not None and full else ()
+        equation = replace(equation, path=scored)
         if "equation" in rules:
             scores["equation"].append(equation)
         if "simulation" in rules:
@@ -689,10 +706,10 @@ def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
                 scores["simulation"].append(replace(equation, rule="simulation",
                                                     seconds=seconds + path_seconds))
             else:
-                scores["simulation"].append(score_selection(
+                scores["simulation"].append(replace(score_selection(
                     prepared, _simulation_selection(prepared, selection, path), method, digest,
                     seconds + path_seconds, path.windowed(path.simulation_choice), "simulation",
-                    front))
+                    front), path=scored))
     return [score for rule in rules for score in scores[rule]]
 
 
