@@ -19,6 +19,7 @@ from scipy.stats import rankdata
 
 from nlrdm.io.write import write_json
 from nlrdm.plotting.files import save_figure
+from study.front import ALTERNATIVE_RULES, RESOLUTION, alternative_choices
 from study.front import explain as explain_front
 from study.front import per_dataset as front_per_dataset
 from study.front import summary as front_summary
@@ -39,19 +40,6 @@ SWEEP_METHODS = tuple(m for m in METHOD_NAMES if m != "pysindy_model")
 NOISE = 0.01
 TIE = 0.01
 """Relative difference in median simulation NMSE under which two methods count as tied."""
-RESOLUTION = 1.0
-"""Resolution of the windowed simulation error, in units of the record's noise-only windowed NMSE.
-
-Two models whose windowed NMSE differ by less than ``RESOLUTION`` times what the measurement
-noise alone gives on the same validation windows (``Score.noise_windows``, the calibration's
-noise-only score) are tied in the resolved ranking (:func:`resolved_ranking`). The noise-only
-score is the floor no model goes below, and the exact equation itself reads above it (by how much
-on these data, ``truth_windows`` beside ``noise_windows``, the report says from the run). The
-factor 1 is a declared convention, not a derived confidence bound: a model difference smaller
-than what the noise alone puts into the score is not counted as a difference. The resolved
-ranking is also given at :data:`RESOLUTION_CHECKS` times it, 0 being the strict order, so that
-the answer can be seen against the factor.
-"""
 RESOLUTION_CHECKS = (0.0, 0.1, 0.5, 1.0, 2.0)
 """Resolutions (x noise-only windowed NMSE) the resolved ranking is also reported at."""
 
@@ -145,6 +133,7 @@ def section(out_dir: Path, quick: bool) -> tuple[str, dict]:
     write_json(out_dir / "comparison_points.json", points_json(rows, sweep_rows, variant_rows))
     results = summarize(rows, sweep_rows, plan)
     results["variants"] = summarize_variants(list(rows) + list(variant_rows))
+    results["rule_check"] = rule_check(list(rows) + list(variant_rows))
     figures = write_figures(rows, sweep_rows, plan, out_dir)
     return markdown(results, figures, plan), results
 
@@ -276,6 +265,51 @@ def resolution_context(rows: Sequence[Score]) -> dict:
             "truth_over_noise_min": min(ratio) if ratio else None,
             "truth_over_noise_max": max(ratio) if ratio else None,
             "truth_within_twice_noise": sum(x <= 2.0 for x in ratio)}
+
+
+@dataclass(frozen=True)
+class _Choice:
+    """What :func:`resolved_ranking` reads of a model another rule chose on a stored path."""
+
+    dataset: str
+    method: str
+    nmse_simulation_windowed: float
+    noise_windows: float | None
+    size: int | None
+
+
+def rule_check(rows: Sequence[Score], resolution: float = RESOLUTION) -> dict:
+    """Every rule of :data:`study.front.ALTERNATIVE_RULES` applied along every method's stored path.
+
+    Per split (the equation rule's rows: each method's path is the same under both rules), per
+    rule: the resolved ranking of the chosen models' windowed NMSE (every method following the
+    rule), the mean size per method, and ``reproduced``: for the two rules the harness runs, the
+    share of rows whose stored-path choice has the run's windowed NMSE (a check of the replay).
+    """
+    out = {}
+    for split in dict.fromkeys(r.split for r in rows):
+        sub = [r for r in rows if r.split == split and r.rule == "equation" and r.path]
+        if not sub:
+            continue
+        present = [m for m in METHOD_NAMES if _by(sub, m)]
+        run = {(r.dataset, r.method, r.rule): r for r in rows if r.split == split}
+        out[split] = {}
+        for rule in ALTERNATIVE_RULES:
+            chosen = alternative_choices(sub, rule, resolution)
+            items = [_Choice(c["dataset"], c["method"], c["nmse_simulation_windowed"],
+                             c["noise_windows"], c["size"]) for c in chosen]
+            entry = {"ranking_resolved": resolved_ranking(
+                         items, present, resolution, key=lambda c: c.nmse_simulation_windowed),
+                     "size_mean": {m: _mean([float(c.size) for c in items
+                                             if c.method == m and c.size is not None])
+                                   for m in present}}
+            if rule in ("equation", "simulation"):
+                same = [np.isclose(c.nmse_simulation_windowed,
+                                   _windowed_key(run[c.dataset, c.method, rule]), rtol=1e-9)
+                        for c in items if (c.dataset, c.method, rule) in run]
+                entry["reproduced"] = _mean([float(x) for x in same])
+            out[split][rule] = entry
+    return out
 
 
 def place(entries: Sequence[dict], method: str = "exhaustive") -> tuple[int, bool]:
@@ -598,7 +632,42 @@ def _front_markdown(results: dict) -> list[str]:
     if explanation["datasets"]:
         lines += [front_table(explanation["datasets"]), ""]
     lines += _resolution_table(results.get("variants") or {}) + [""]
+    lines += _rule_check_markdown(results.get("rule_check") or {})
     return lines
+
+
+RULE_CHECK_TEXT = {"equation": "equation-error tolerance (the default)",
+                   "simulation": "windowed-error tolerance (`--select simulation`)",
+                   "simulation_noise": "windowed error, tolerance = the noise-only score"}
+
+
+def _rule_check_markdown(check: dict) -> list[str]:
+    """Every method's stored path chosen along by each rule: where the exhaustive search ranks."""
+    if not check:
+        return []
+    lines = ["Would another rule put the search first? Each method's path (the search's: its front) "
+             "as the run scored it, chosen along by each rule, every method following the same "
+             "rule; ranked by the resolved windowed ranking. *Replayed*: share of the run's rows "
+             "the replay of the harness' own rules reproduces. The noise-relative tolerance takes "
+             "the smallest size whose windowed NMSE is within "
+             f"{RESOLUTION:g} x the record's noise-only score of the path's best: a term is kept "
+             "only when it lowers the calibrated error by more than the resolution.", "",
+             "| split | rule | exhaustive: place (mean rank) | first (mean rank) | mean size: "
+             "exhaustive / forward | replayed |", "|---|---|---|---|---|---|"]
+    for split, rules in check.items():
+        for rule, entry in rules.items():
+            entries = entry["ranking_resolved"]
+            where, tied = place(entries)
+            mine = next(e for e in entries if e["method"] == "exhaustive")
+            sizes = entry["size_mean"]
+            replay = entry.get("reproduced")
+            lines.append(
+                f"| {SPLIT_TEXT[split]} | {RULE_CHECK_TEXT[rule]} | "
+                f"{where}{' (tied first)' if tied and where > 1 else ''} "
+                f"({mine['mean_rank']:.2f}) | {entries[0]['method']} "
+                f"({entries[0]['mean_rank']:.2f}) | {_num(sizes.get('exhaustive'))} / "
+                f"{_num(sizes.get('forward'))} | {'-' if replay is None else f'{replay:.2f}'} |")
+    return lines + [""]
 
 
 def _front_sentence(total: dict) -> str:
@@ -774,8 +843,9 @@ def _trust(results: dict) -> list[str]:
     advice = (f"Which to trust: by the whole-record error the exhaustive search leads under "
               f"{leads} of the {len(places)} rules and splits (its place: "
               f"{', '.join(f'{label} {p}' for label, p in zip(variants, places))}; leaders: "
-              f"{', '.join(leaders)}), but that error is ill-conditioned (the calibration section: "
-              "the exact equation itself can read tens of percent on a chirp), and the median "
+              f"{', '.join(leaders)}), but that error is ill-conditioned (the calibration "
+              "section's whole-record column: integrated from rest, a small stiffness error "
+              "drifts in phase over a chirp, the exact equation included), and the median "
               "windowed NMSE of the methods that choose on the shared problem differ by a factor "
               f"{ratio:.3g} at most.")
     advice += " " + _resolved_verdict(results, variants)
@@ -823,10 +893,13 @@ def _resolved_verdict(results: dict, variants: dict) -> str:
         if where == 1 or tied:
             text += (f" Under the default rule it is first or tied first (mean resolved rank "
                      f"{mine['mean_rank']:.2f}, no method resolvably better on "
-                     f"{n - mine['beaten']} of {n} datasets): where a path method's model "
-                     "simulated better over the whole record, the calibrated error mostly cannot "
-                     "tell the two apart, so an engineer can take the search's model, and should "
-                     "judge any model by the windowed error, not the whole-record one.")
+                     f"{n - mine['beaten']} of {n} datasets)")
+            if explanation.get("cases"):
+                text += (f": of the {explanation['cases']} (dataset, method) cases where a path "
+                         "method's model simulated better (table above), the windowed error "
+                         f"resolves {explanation['windowed_resolved']}")
+            text += (". An engineer can take the search's model, and should judge any model by "
+                     "the windowed error, not the whole-record one.")
         else:
             text += (f" Under the default rule it is not first: mean resolved rank "
                      f"{mine['mean_rank']:.2f} against {head['mean_rank']:.2f} ({head['method']}); "

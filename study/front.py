@@ -31,6 +31,20 @@ import numpy as np
 from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE
 from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE
 
+RESOLUTION = 1.0
+"""Resolution of the windowed simulation error, in units of the record's noise-only windowed NMSE.
+
+Two models whose windowed NMSE differ by less than ``RESOLUTION`` times what the measurement
+noise alone gives on the same validation windows (``Score.noise_windows``, the calibration's
+noise-only score) are tied in the resolved ranking (:func:`study.comparison.resolved_ranking`). The noise-only
+score is the floor no model goes below, and the exact equation itself reads above it (by how much
+on these data, ``truth_windows`` beside ``noise_windows``, the report says from the run). The
+factor 1 is a declared convention, not a derived confidence bound: a model difference smaller
+than what the noise alone puts into the score is not counted as a difference. The resolved
+ranking is also given at :data:`RESOLUTION_CHECKS` times it, 0 being the strict order, so that
+the answer can be seen against the factor.
+"""
+
 REASONS = ("smaller_size", "larger_size", "subset_differs", "own_coefficients")
 """Why the rule missed the winner's model (module docstring)."""
 
@@ -243,3 +257,56 @@ def table(rows: Sequence[dict], rule: str = "equation") -> str:
             f"{_pct(c['resolution_nmse'])} | {'yes' if c['windowed_resolved'] else 'no'} | "
             f"{best['size']}: {_pct(best['nmse_simulation'])} | {c['reason']}: {c['why']} |")
     return "\n".join(lines)
+
+
+ALTERNATIVE_RULES = ("equation", "simulation", "simulation_noise")
+"""Rules :func:`alternative_choices` applies along every stored path: the equation-error and
+the windowed-error tolerance rules as the harness runs them (a check that the stored paths
+reproduce the run), and the windowed error with a noise-relative tolerance (the smallest size
+whose windowed NMSE is within ``resolution`` x the noise-only score of the path's best)."""
+
+
+def choose_on_stored_path(path: Sequence[dict], rule: str, noise: float | None,
+                          resolution: float = 1.0) -> int | None:
+    """Index of the model ``rule`` (:data:`ALTERNATIVE_RULES`) takes on a stored path.
+
+    The smallest size whose best score is within the threshold, within it the lowest score (as
+    :func:`baselines._path.choose_on_path`). ``None`` if no model of the path can be scored.
+    """
+    key = "nmse_equation" if rule == "equation" else "nmse_simulation_windowed"
+    scores = np.array([_value(m[key]) for m in path])
+    if not np.isfinite(scores).any():
+        if rule == "equation":
+            return None
+        return choose_on_stored_path(path, "equation", noise, resolution)
+    best = float(np.min(scores))
+    if rule == "simulation_noise":
+        limit = best + resolution * (noise or 0.0)
+    else:
+        relative, absolute = RULE_SCORE["equation" if rule == "equation" else "simulation"][1]
+        limit = best * (1.0 + relative) + absolute
+    sizes = np.array([m["size"] for m in path])
+    size = int(np.min(sizes[scores <= limit]))
+    same = np.flatnonzero(sizes == size)
+    return int(same[np.argmin(scores[same])])
+
+
+def alternative_choices(rows: Sequence, rule: str, resolution: float = 1.0) -> list[dict]:
+    """Per row with a stored path: the model ``rule`` takes on it and its windowed NMSE.
+
+    Each entry: ``dataset``, ``method``, ``split``, ``size``, ``terms``,
+    ``nmse_simulation_windowed`` (``inf`` when diverged), ``noise_windows``.
+    """
+    out = []
+    for row in rows:
+        if not row.path or row.error is not None:
+            continue
+        index = choose_on_stored_path(row.path, rule, row.noise_windows, resolution)
+        model = row.path[index] if index is not None else None
+        out.append({"dataset": row.dataset, "method": row.method, "split": row.split,
+                    "size": None if model is None else model["size"],
+                    "terms": [] if model is None else list(model["terms"]),
+                    "nmse_simulation_windowed":
+                        np.inf if model is None else _value(model["nmse_simulation_windowed"]),
+                    "noise_windows": row.noise_windows})
+    return out

@@ -25,6 +25,12 @@ Scoring rules, the same for every method:
 * Coefficient error of the direct terms: ``|A_hat - A_true| / |A_true|`` for ``c``, ``k`` and each
   true nonzero direct nonlinear term in the library (only mode r's states), an unselected term
   counting as ``A_hat = 0`` (error 1).
+* ``noise_windows``, ``truth_windows``: on the split's validation windows, the noise-only windowed
+  NMSE (noisy against noise-free band-limited displacement: the resolution of the windowed error)
+  and the exact equation's windowed NMSE (the rig's truth, library or not).
+* ``path``: every model of the method's path (the exhaustive search's: its front) with its size,
+  terms, validation equation NMSE and windowed simulation NMSE, so that another rule can be
+  replayed along it (:func:`study.front.alternative_choices`).
 * ``seconds``: wall-clock time of the method call, measured here (under the simulation rule,
   plus the windowed simulation of its path).
 
@@ -614,9 +620,14 @@ def noise_only_windows(prepared: Prepared, data: ShootingData) -> float:
     what the measurement noise alone gives the windowed simulation error."""
     dataset = prepared.dataset
     clean = modal_states(dataset.clean, band_hz=prepared.states.band_hz, start=dataset.t1)
-    r = dataset.spec.mode - 1
+    return noise_only_nmse(data, clean.p_band[:, dataset.spec.mode - 1])
+
+
+def noise_only_nmse(data: ShootingData, clean: np.ndarray) -> float:
+    """NMSE (%) of the measured against the noise-free band-limited displacement ``clean`` (N,)
+    on the samples the windows of ``data`` score."""
     rows = np.flatnonzero(data.windows.covered() & data.windows.scored)
-    error = np.sum((data.measured[rows] - clean.p_band[rows, r]) ** 2)
+    error = np.sum((data.measured[rows] - clean[rows]) ** 2)
     return float(nmse_from_sse(np.array([error]), data.measured[rows])[0])
 
 

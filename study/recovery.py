@@ -7,8 +7,10 @@ compiled RK4 under an appropriated burst sine (Eq. 8), white or coloured (8-samp
 noise is added to the force and acceleration channels, and the whole pipeline runs
 (:func:`nlrdm.nonlinear.identify.identify`: frequency-domain integration, quadratic+cubic library
 over modes 1-2, exhaustive search). Both rules choose from the same front: the equation error's
-tolerance rule and the windowed simulation error's. A case counts when the chosen terms are
-exactly the true ones.
+tolerance rule and the windowed simulation error's, and a third that takes the smallest size
+whose windowed NMSE is within the record's noise-only windowed NMSE (:data:`study.front.RESOLUTION`
+times it) of the front's best (``"simulation_noise"``, the resolution of the comparison's resolved
+ranking as a tolerance). A case counts when the chosen terms are exactly the true ones.
 
 ``python -m study.recovery [--quick]``.
 """
@@ -23,10 +25,13 @@ import numpy as np
 
 from nlrdm.linear.signals import burst_sine
 from nlrdm.model.terms import encode, parse_term
-from nlrdm.nonlinear.identify import identify
+from nlrdm.nonlinear.identify import candidate_terms, identify, regression_problem, shooting_data
 from nlrdm.nonlinear.selection.rules import choose_model
+from nlrdm.nonlinear.states import integration_band, modal_states
 from nlrdm.records import ModalRecord
 from nlrdm.simulation.rk4 import simulate_equation
+from study.front import RESOLUTION, choose_on_stored_path
+from study.harness import noise_only_nmse
 
 FS = 512.0
 MASS = np.array([1.5, 1.2])
@@ -89,10 +94,26 @@ def dynamic_record(system: DynamicSystem, noise: float, seed: int, coloured: boo
                        mass=MASS, mode=1)
 
 
+RULES = ("equation", "simulation", "simulation_noise")
+"""The rules compared (module docstring)."""
+
+
+def noise_only(system: DynamicSystem, noise: float, seed: int, coloured: bool) -> float:
+    """Noise-only windowed NMSE (%) of the record: noisy against noise-free band-limited
+    displacement on the validation windows :func:`~nlrdm.nonlinear.identify.identify` scores."""
+    noisy = dynamic_record(system, noise, seed, coloured)
+    clean = dynamic_record(system, 0.0, seed, coloured)
+    band = integration_band(noisy)
+    states = modal_states(noisy, band)
+    terms = candidate_terms(noisy, states, "quadratic+cubic", (), (1, 2), seed)
+    data = shooting_data(noisy, states, regression_problem(noisy, states, terms, seed))
+    return noise_only_nmse(data, modal_states(clean, band).p_band[:, 0])
+
+
 def run_recovery(noises: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05),
                  seeds: tuple[int, ...] = (0, 1, 2)) -> dict:
-    """Fraction of cases each score's tolerance rule returns the true support (white, coloured)."""
-    hits = {(rule, colour): 0 for rule in ("equation", "simulation") for colour in (False, True)}
+    """Fraction of cases each rule of :data:`RULES` returns the true support (white, coloured)."""
+    hits = {(rule, colour): 0 for rule in RULES for colour in (False, True)}
     cases, misses = 0, []
     for system in SYSTEMS:
         for noise in noises:
@@ -102,8 +123,16 @@ def run_recovery(noises: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05),
                     result = identify(dynamic_record(system, noise, seed, colour),
                                       library="quadratic+cubic", modes=(1, 2), seed=seed,
                                       select="simulation")
+                    front = [{"size": b.size, "terms": list(b.terms), "nmse_equation": b.nmse,
+                              "nmse_simulation_windowed": e}
+                             for b, e in zip(result.search.best_per_size,
+                                             result.search.front_simulation)]
+                    index = choose_on_stored_path(front, "simulation_noise",
+                                                  noise_only(system, noise, seed, colour),
+                                                  RESOLUTION)
                     chosen = {"equation": set(choose_model(tuple(result.search.best_per_size)).terms),
-                              "simulation": set(result.equation.terms)}
+                              "simulation": set(result.equation.terms),
+                              "simulation_noise": set(front[index]["terms"])}
                     for rule, terms in chosen.items():
                         hit = terms == set(system.shares)
                         hits[rule, colour] += hit
@@ -113,7 +142,7 @@ def run_recovery(noises: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05),
                                            "chosen": sorted(terms)})
     return {"cases": cases, "rates": [{"select": rule, "white": hits[rule, False] / cases,
                                        "coloured": hits[rule, True] / cases}
-                                      for rule in ("equation", "simulation")],
+                                      for rule in RULES],
             "misses": misses}
 
 

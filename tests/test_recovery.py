@@ -18,4 +18,8 @@ def test_noise_free_record_integrates_back_to_a_burst_of_the_target_size():
 
 def test_both_rules_return_the_true_support_at_one_percent_white_and_coloured_noise():
     result = run_recovery((0.01,), (0,))
-    assert all(r["white"] == 1.0 and r["coloured"] == 1.0 for r in result["rates"]), result["misses"]
+    rules = [r for r in result["rates"] if r["select"] in ("equation", "simulation")]
+    assert len(rules) == 2
+    assert all(r["white"] == 1.0 and r["coloured"] == 1.0 for r in rules), result["misses"]
+    # the noise-relative tolerance is reported beside them (what it recovers is the evidence)
+    assert [r["select"] for r in result["rates"]] == ["equation", "simulation", "simulation_noise"]
