@@ -196,3 +196,32 @@ def test_front_explanation_flags_cases_below_the_resolution():
     assert counts["below_resolution"] == 1 and counts["reasons"]["smaller_size"]["cases"] == 2
     text = comparison._front_sentence(counts)
     assert "2 cases on 1 datasets" in text and "resolves the winner as better in 1" in text
+
+
+def test_rules_replayed_along_a_stored_path():
+    from study.front import choose_on_stored_path
+    path = [{"size": 1, "terms": ["a"], "nmse_equation": 0.0110, "nmse_simulation_windowed": 0.0030},
+            {"size": 2, "terms": ["a", "b"], "nmse_equation": 0.0100, "nmse_simulation_windowed": 0.0020},
+            {"size": 3, "terms": ["a", "b", "c"], "nmse_equation": 0.0099,
+             "nmse_simulation_windowed": None}]                        # diverged
+    # equation: 0.0099 * 1.05 + 1e-4 = 0.0105 admits size 2, not size 1
+    assert choose_on_stored_path(path, "equation", 0.001) == 1
+    # windowed: 0.0020 * 1.05 + 1e-4 = 0.0022 admits size 2 only; the diverged model never
+    assert choose_on_stored_path(path, "simulation", 0.001) == 1
+    # noise-relative: 0.0020 + 0.001 admits size 1
+    assert choose_on_stored_path(path, "simulation_noise", 0.001) == 0
+    assert choose_on_stored_path(path, "simulation_noise", 0.0005) == 1
+
+
+def test_rule_check_ranks_every_method_under_each_replayed_rule():
+    path = ({"size": 1, "terms": ["a"], "nmse_equation": 0.02, "nmse_simulation_windowed": 0.003},
+            {"size": 2, "terms": ["a", "b"], "nmse_equation": 0.01, "nmse_simulation_windowed": 0.002})
+    rows = [replace(_row(m, "d1", 1.0), path=p, noise_windows=1e-4,
+                    nmse_simulation_windowed=p[-1]["nmse_simulation_windowed"])
+            for m, p in (("exhaustive", path), ("forward", path[:1]))]
+    check = comparison.rule_check(rows)
+    ranking = check["random"]["equation"]["ranking_resolved"]
+    assert [e["method"] for e in ranking] == ["exhaustive", "forward"]
+    assert check["random"]["equation"]["reproduced"] == 1.0
+    assert check["random"]["simulation_noise"]["size_mean"] == {"exhaustive": 2.0, "forward": 1.0}
+    json.dumps(check, allow_nan=False)
