@@ -638,7 +638,8 @@ def _front_markdown(results: dict) -> list[str]:
 
 RULE_CHECK_TEXT = {"equation": "equation-error tolerance (the default)",
                    "simulation": "windowed-error tolerance (`--select simulation`)",
-                   "simulation_noise": "windowed error, tolerance = the noise-only score"}
+                   "simulation_noise": f"windowed error within {RESOLUTION:g} x the noise-only "
+                                       "score of the best"}
 
 
 def _rule_check_markdown(check: dict) -> list[str]:
@@ -872,14 +873,15 @@ def _resolved_verdict(results: dict, variants: dict) -> str:
                 if v.get("ranking_resolved")}
     if not resolved:
         return ""
-    first = [label for label, (where, tied) in resolved.items() if where == 1 or tied]
-    text = ("Resolved (windowed error, ties below "
+    text = ("By the resolved windowed ranking (ties below "
             f"{context.get('factor', RESOLUTION):g} x the noise-only score"
-            + (f", median {_pct(context['noise_windows_median'])}; the exact equation reads "
-               f"{context['truth_over_noise_min']:.3g} to {context['truth_over_noise_max']:.3g} "
-               f"times it, median {context['truth_over_noise_median']:.3g}"
+            + (f", whose median is {_pct(context['noise_windows_median'])}; the exact equation "
+               f"reads {context['truth_over_noise_min']:.3g} to "
+               f"{context['truth_over_noise_max']:.3g} times the noise-only score, median "
+               f"{context['truth_over_noise_median']:.3g}, within twice it on "
+               f"{context['truth_within_twice_noise']} of {context['datasets']} datasets"
                if context.get("truth_over_noise_median") is not None else "")
-            + "), the exhaustive search places "
+            + ") the exhaustive search places "
             + ", ".join(f"{label} {where}{' (tied first)' if tied and where > 1 else ''}"
                         for label, (where, tied) in resolved.items()) + ".")
     default = variants.get("equation/random")
@@ -898,8 +900,7 @@ def _resolved_verdict(results: dict, variants: dict) -> str:
                 text += (f": of the {explanation['cases']} (dataset, method) cases where a path "
                          "method's model simulated better (table above), the windowed error "
                          f"resolves {explanation['windowed_resolved']}")
-            text += (". An engineer can take the search's model, and should judge any model by "
-                     "the windowed error, not the whole-record one.")
+            text += "."
         else:
             text += (f" Under the default rule it is not first: mean resolved rank "
                      f"{mine['mean_rank']:.2f} against {head['mean_rank']:.2f} ({head['method']}); "
@@ -912,15 +913,52 @@ def _resolved_verdict(results: dict, variants: dict) -> str:
                 text += (f" Of the {total} resolved (dataset, method) cases, {size} are the size "
                          "the equation-error rule picked from a front that held the winner's "
                          f"model or one as good, {total - size} a different subset or coefficients "
-                         "(table above)")
-                text += (": the search's front is not the weakness, its equation-error "
-                         "tolerance is; choose along the front by the windowed error "
-                         "(`--select simulation`), or inspect the front's neighbouring sizes by "
-                         "it, before using a model to predict." if size >= total / 2 else
-                         ": there the equation error's best subset of a size is not the "
-                         "simulation's, and only simulating the candidates shows it.")
+                         "(table above)" + (": the search's front is not the weakness, its "
+                                            "equation-error tolerance is." if size >= total / 2
+                                            else ": there the equation error's best subset of a "
+                                            "size is not the simulation's."))
+    text += " " + _rule_check_verdict(results.get("rule_check") or {}, context)
+    return text.strip()
+
+
+def _rule_check_verdict(check: dict, context: dict) -> str:
+    """What replaying the rules along every path says, and the advice that follows from it."""
+    if not check:
+        return ""
+    places = {(split, rule): place(entry["ranking_resolved"])
+              for split, rules in check.items() for rule, entry in rules.items()}
+    rules = list(dict.fromkeys(rule for _, rule in places))
+
+    def where(split: str, rule: str) -> str:
+        number, tied = places[split, rule]
+        return f"{number}{' (tied first)' if tied and number > 1 else ''}"
+
+    text = ("Replaying each rule along every method's path (every method following it), the "
+            "exhaustive search places "
+            + " and ".join(" / ".join(where(split, rule) for rule in rules
+                                      if (split, rule) in places)
+                           + f" on the {SPLIT_TEXT[split]}" for split in check)
+            + f" (rules: {' / '.join(RULE_CHECK_TEXT[rule] for rule in rules)}).")
+    first = [(split, rule) for (split, rule), (where, tied) in places.items()
+             if (where == 1 or tied) and (split, rule) != ("random", "equation")]
+    default = places.get(("random", "equation"))
+    if default and (default[0] == 1 or default[1]):
+        return text + (" An engineer can take the search's model under the default rule, and "
+                       "should judge any model by the windowed error, not the whole-record one.")
     if first:
-        text += f" First or tied first by the resolved ranking under: {', '.join(first)}."
+        text += (" So the search's front does hold the winning models, and a rule that reads "
+                 "the calibrated error or validates on contiguous blocks finds them (the search "
+                 f"is first under {len(first)} of the other {len(places) - 1} rule and split "
+                 "pairs): an engineer should choose along the front that way "
+                 "(`--select simulation`, `--split blocks`), or at least compare the front's "
+                 "neighbouring sizes by the windowed error, before using a model to predict.")
+        if context.get("truth_within_twice_noise") is not None:
+            text += (" The default stays the equation-error tolerance on the random half split: "
+                     "the windowed error reads the exact equation within twice the noise-only "
+                     f"score on only {context['truth_within_twice_noise']} of "
+                     f"{context['datasets']} datasets here; the dynamic known-sparse recovery "
+                     "(`python -m study.recovery`, both splits) is the evidence a new default "
+                     "would need.")
     return text
 
 

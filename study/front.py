@@ -31,18 +31,23 @@ import numpy as np
 from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE
 from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE
 
-RESOLUTION = 1.0
+RESOLUTION = 0.1
 """Resolution of the windowed simulation error, in units of the record's noise-only windowed NMSE.
 
 Two models whose windowed NMSE differ by less than ``RESOLUTION`` times what the measurement
 noise alone gives on the same validation windows (``Score.noise_windows``, the calibration's
-noise-only score) are tied in the resolved ranking (:func:`study.comparison.resolved_ranking`). The noise-only
-score is the floor no model goes below, and the exact equation itself reads above it (by how much
-on these data, ``truth_windows`` beside ``noise_windows``, the report says from the run). The
-factor 1 is a declared convention, not a derived confidence bound: a model difference smaller
-than what the noise alone puts into the score is not counted as a difference. The resolved
-ranking is also given at :data:`RESOLUTION_CHECKS` times it, 0 being the strict order, so that
-the answer can be seen against the factor.
+noise-only score) are tied in the resolved ranking (:func:`study.comparison.resolved_ranking`).
+
+Chosen by the dynamic known-sparse recovery (:func:`study.recovery.run_recovery`, 36 cases, white
+and coloured noise, random half split), where the rule "smallest size whose windowed NMSE is
+within factor x the noise-only score of the front's best" was replayed at factors 0 to 1
+(``factor_rates``): the true support in 11 % / 11 % of the cases (white / coloured) at 0, 67 % /
+53 % at 0.01, 89 % / 69 % at 0.05, 97 % / 78 % at 0.1, 100 % / 75 % at 0.2, 92 % / 64 % at 0.5,
+75 % / 42 % at 1. Below 0.1 the differences a tie would ignore are what spurious terms (fitted
+noise) buy; above it they include what weak true terms buy (at 1, a cubic term of 5 % of the
+linear force is tied away at 2-5 % noise). 0.1 is where the windowed error separates the two
+best, so it is taken as what the data resolve; the report also ranks at
+:data:`study.comparison.RESOLUTION_CHECKS` times the noise-only score (0: the strict order).
 """
 
 REASONS = ("smaller_size", "larger_size", "subset_differs", "own_coefficients")
@@ -159,7 +164,7 @@ def _front_model(front: Sequence[dict], terms: Sequence[str]) -> dict:
     return next(f for f in front if set(f["terms"]) == set(terms))
 
 
-def explain(rows: Sequence, rule: str = "equation", resolution: float = 1.0,
+def explain(rows: Sequence, rule: str = "equation", resolution: float = RESOLUTION,
             reference: str = "exhaustive") -> list[dict]:
     """One case per (dataset, method) where the method's model simulates better than the search's.
 
@@ -267,7 +272,7 @@ whose windowed NMSE is within ``resolution`` x the noise-only score of the path'
 
 
 def choose_on_stored_path(path: Sequence[dict], rule: str, noise: float | None,
-                          resolution: float = 1.0) -> int | None:
+                          resolution: float = RESOLUTION) -> int | None:
     """Index of the model ``rule`` (:data:`ALTERNATIVE_RULES`) takes on a stored path.
 
     The smallest size whose best score is within the threshold, within it the lowest score (as
@@ -291,7 +296,7 @@ def choose_on_stored_path(path: Sequence[dict], rule: str, noise: float | None,
     return int(same[np.argmin(scores[same])])
 
 
-def alternative_choices(rows: Sequence, rule: str, resolution: float = 1.0) -> list[dict]:
+def alternative_choices(rows: Sequence, rule: str, resolution: float = RESOLUTION) -> list[dict]:
     """Per row with a stored path: the model ``rule`` takes on it and its windowed NMSE.
 
     Each entry: ``dataset``, ``method``, ``split``, ``size``, ``terms``,

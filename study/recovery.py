@@ -98,23 +98,32 @@ RULES = ("equation", "simulation", "simulation_noise")
 """The rules compared (module docstring)."""
 
 
-def noise_only(system: DynamicSystem, noise: float, seed: int, coloured: bool) -> float:
+def noise_only(system: DynamicSystem, noise: float, seed: int, coloured: bool,
+               split: str = "random") -> float:
     """Noise-only windowed NMSE (%) of the record: noisy against noise-free band-limited
     displacement on the validation windows :func:`~nlrdm.nonlinear.identify.identify` scores."""
     noisy = dynamic_record(system, noise, seed, coloured)
     clean = dynamic_record(system, 0.0, seed, coloured)
     band = integration_band(noisy)
     states = modal_states(noisy, band)
-    terms = candidate_terms(noisy, states, "quadratic+cubic", (), (1, 2), seed)
-    data = shooting_data(noisy, states, regression_problem(noisy, states, terms, seed))
+    terms = candidate_terms(noisy, states, "quadratic+cubic", (), (1, 2), seed, split=split)
+    data = shooting_data(noisy, states, regression_problem(noisy, states, terms, seed, split))
     return noise_only_nmse(data, modal_states(clean, band).p_band[:, 0])
 
 
+FACTORS = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+"""Tolerance factors (x the noise-only windowed NMSE) the noise-relative rule is replayed at."""
+
+
 def run_recovery(noises: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05),
-                 seeds: tuple[int, ...] = (0, 1, 2)) -> dict:
-    """Fraction of cases each rule of :data:`RULES` returns the true support (white, coloured)."""
+                 seeds: tuple[int, ...] = (0, 1, 2), split: str = "random") -> dict:
+    """Fraction of cases each rule of :data:`RULES` returns the true support (white, coloured).
+
+    Also ``factor_rates``: the noise-relative rule replayed at every factor of :data:`FACTORS`
+    (:func:`factor_rates`), and ``fronts``, every case's front with its windowed errors.
+    """
     hits = {(rule, colour): 0 for rule in RULES for colour in (False, True)}
-    cases, misses = 0, []
+    cases, misses, fronts = 0, [], []
     for system in SYSTEMS:
         for noise in noises:
             for seed in seeds:
@@ -122,14 +131,16 @@ def run_recovery(noises: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05),
                 for colour in (False, True):
                     result = identify(dynamic_record(system, noise, seed, colour),
                                       library="quadratic+cubic", modes=(1, 2), seed=seed,
-                                      select="simulation")
+                                      select="simulation", split=split)
                     front = [{"size": b.size, "terms": list(b.terms), "nmse_equation": b.nmse,
                               "nmse_simulation_windowed": e}
                              for b, e in zip(result.search.best_per_size,
                                              result.search.front_simulation)]
-                    index = choose_on_stored_path(front, "simulation_noise",
-                                                  noise_only(system, noise, seed, colour),
-                                                  RESOLUTION)
+                    floor = noise_only(system, noise, seed, colour, split)
+                    fronts.append({"system": system.name, "noise": noise, "seed": seed,
+                                   "coloured": colour, "truth": sorted(system.shares),
+                                   "noise_windows": floor, "front": front})
+                    index = choose_on_stored_path(front, "simulation_noise", floor, RESOLUTION)
                     chosen = {"equation": set(choose_model(tuple(result.search.best_per_size)).terms),
                               "simulation": set(result.equation.terms),
                               "simulation_noise": set(front[index]["terms"])}
@@ -143,15 +154,32 @@ def run_recovery(noises: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05),
     return {"cases": cases, "rates": [{"select": rule, "white": hits[rule, False] / cases,
                                        "coloured": hits[rule, True] / cases}
                                       for rule in RULES],
-            "misses": misses}
+            "misses": misses, "factor_rates": factor_rates(fronts, FACTORS), "fronts": fronts}
+
+
+def factor_rates(fronts: list[dict], factors: tuple[float, ...]) -> list[dict]:
+    """Recovery rate (white, coloured) of the noise-relative rule at each tolerance factor
+    (x the record's noise-only windowed NMSE), replayed on the fronts of :func:`run_recovery`."""
+    out = []
+    for factor in factors:
+        hits = {False: [], True: []}
+        for case in fronts:
+            index = choose_on_stored_path(case["front"], "simulation_noise",
+                                          case["noise_windows"], factor)
+            hits[case["coloured"]].append(set(case["front"][index]["terms"]) == set(case["truth"]))
+        out.append({"factor": factor, "white": float(np.mean(hits[False])),
+                    "coloured": float(np.mean(hits[True]))})
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m study.recovery [--quick]``: the rates as JSON."""
     parser = argparse.ArgumentParser(prog="python -m study.recovery")
     parser.add_argument("--quick", action="store_true", help="one noise level, one seed")
+    parser.add_argument("--split", choices=("random", "blocks"), default="random")
     args = parser.parse_args(argv)
-    result = run_recovery((0.01,), (0,)) if args.quick else run_recovery()
+    result = (run_recovery((0.01,), (0,), args.split) if args.quick
+              else run_recovery(split=args.split))
     print(json.dumps(result, indent=1))
     return 0
 

@@ -140,13 +140,15 @@ def test_resolved_ranking_takes_each_datasets_resolution_from_its_noise_only_sco
                        noise_windows=noise)
     rows = [row("exhaustive", "d1", 1.00, 0.1), row("forward", "d1", 0.95, 0.1),   # tied
             row("exhaustive", "d2", 1.00, 0.01), row("forward", "d2", 0.95, 0.01)]  # resolved
-    result = {e["method"]: e for e in comparison.resolved_ranking(rows, ("exhaustive", "forward"))}
+    result = {e["method"]: e
+              for e in comparison.resolved_ranking(rows, ("exhaustive", "forward"), 1.0)}
     assert result["forward"]["mean_rank"] == 1.0 and result["forward"]["first_share"] == 1.0
     assert result["exhaustive"]["mean_rank"] == 1.5 and result["exhaustive"]["beaten"] == 1
     strict = {e["method"]: e["mean_rank"]
               for e in comparison.resolved_ranking(rows, ("exhaustive", "forward"), 0.0)}
     assert strict == {"exhaustive": 2.0, "forward": 1.0}
-    assert comparison.place(comparison.resolved_ranking(rows, ("exhaustive", "forward"))) == (2, False)
+    assert comparison.place(comparison.resolved_ranking(rows, ("exhaustive", "forward"), 1.0)) == (
+        2, False)
 
 
 def _model(size, equation, whole, terms=None):
@@ -188,7 +190,7 @@ def test_front_explanation_flags_cases_below_the_resolution():
     far = replace(_row("backward", "d1", 0.5, terms=("t0", "t1")),
                   nmse_simulation_windowed=0.005, noise_windows=0.001)
     worse = replace(_row("sindy", "d1", 3.0), nmse_simulation_windowed=0.03, noise_windows=0.001)
-    cases = explain([base, close, far, worse])
+    cases = explain([base, close, far, worse], resolution=1.0)
     assert [(c["method"], c["windowed_resolved"], c["reason"]) for c in cases] == [
         ("forward", False, "smaller_size"), ("backward", True, "smaller_size")]
     assert cases[0]["front_best_whole"]["size"] == 2
