@@ -211,8 +211,9 @@ def test_rules_replayed_along_a_stored_path():
     # windowed: 0.0020 * 1.05 + 1e-4 = 0.0022 admits size 2 only; the diverged model never
     assert choose_on_stored_path(path, "simulation", 0.001) == 1
     # noise-relative: 0.0020 + 0.001 admits size 1
-    assert choose_on_stored_path(path, "simulation_noise", 0.001) == 0
-    assert choose_on_stored_path(path, "simulation_noise", 0.0005) == 1
+    assert choose_on_stored_path(path, "simulation_noise", 0.001, 1.0) == 0
+    assert choose_on_stored_path(path, "simulation_noise", 0.0005, 1.0) == 1
+    assert choose_on_stored_path(path, "simulation_noise", 0.001, 0.1) == 1
 
 
 def test_rule_check_ranks_every_method_under_each_replayed_rule():
@@ -221,7 +222,7 @@ def test_rule_check_ranks_every_method_under_each_replayed_rule():
     rows = [replace(_row(m, "d1", 1.0), path=p, noise_windows=1e-4,
                     nmse_simulation_windowed=p[-1]["nmse_simulation_windowed"])
             for m, p in (("exhaustive", path), ("forward", path[:1]))]
-    check = comparison.rule_check(rows)
+    check = comparison.rule_check(rows, resolution=1.0)
     ranking = check["random"]["equation"]["ranking_resolved"]
     assert [e["method"] for e in ranking] == ["exhaustive", "forward"]
     assert check["random"]["equation"]["reproduced"] == 1.0
