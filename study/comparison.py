@@ -381,7 +381,7 @@ def summarize(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]], plan
     return {"methods": methods, "ranking": ranking(rows, present),
             "ranking_equation": ranking(rows, present, _equation_key),
             "ranking_resolved": resolved_ranking(rows, present),
-            "resolution": resolution_context(rows),
+            "ranking_resolution": resolution_context(rows),
             "front_explanation": {"rule": "equation", "split": "random", "resolution": RESOLUTION,
                                   "summary": front_summary(cases),
                                   "datasets": front_per_dataset(cases), "cases": cases},
@@ -868,7 +868,7 @@ def _trust(results: dict) -> list[str]:
 
 def _resolved_verdict(results: dict, variants: dict) -> str:
     """Where the exhaustive search stands on the resolved windowed ranking, and what to do."""
-    context = results.get("resolution") or {}
+    context = results.get("ranking_resolution") or {}
     resolved = {label: place(v["ranking_resolved"]) for label, v in variants.items()
                 if v.get("ranking_resolved")}
     if not resolved:
