@@ -626,7 +626,7 @@ def _front_markdown(results: dict) -> list[str]:
         "would have won); the reason. Every case, with its numbers, is in `results.json` under "
         "`front_explanation.cases`.",
         "",
-        _front_sentence(total),
+        _front_sentence(total) + _front_groups(total, results.get("datasets") or {}),
         "",
     ]
     if explanation["datasets"]:
@@ -689,6 +689,24 @@ def _front_sentence(total: dict) -> str:
             f"{total['windowed_resolved']} of them, the other {total['below_resolution']} are "
             f"below the resolution (or the windowed error puts the search's choice ahead). By "
             f"reason: {'; '.join(parts)}.")
+
+
+def _front_groups(total: dict, groups: dict) -> str:
+    """Where the cases lie (rig and mode), and which of those miss relevant terms in the library."""
+    where = total.get("groups") or {}
+    if not where:
+        return ""
+    outside = {g: groups[g]["relevant_outside_library"] for g in where
+               if g in groups and groups[g]["relevant_outside_library"]}
+    text = (" The cases lie on " + ", ".join(f"{g} ({n})" for g, n in where.items()) + ".")
+    if outside:
+        text += (" Relevant true terms outside the library on "
+                 + "; ".join(f"{g}: {', '.join(t)}" for g, t in outside.items())
+                 + f": {sum(where[g] for g in outside)} of the {total['cases']} cases are there, "
+                 "where larger models of the library's cubic terms stand in for the missing "
+                 "ones: more terms simulate better there, and the tolerance rule, which asks the "
+                 "equation error for a gain, takes the smaller model.")
+    return text
 
 
 def _resolution_table(variants: dict) -> list[str]:

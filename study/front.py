@@ -210,12 +210,16 @@ def explain(rows: Sequence, rule: str = "equation", resolution: float = RESOLUTI
 
 
 def summary(cases: Sequence[dict]) -> dict:
-    """Counts of the cases: by reason, how many the windowed error resolves, per reason both."""
+    """Counts of the cases: by reason, how many the windowed error resolves, per reason both, and
+    per rig and mode (``groups``, ``"wing/mode1"``)."""
     out = {"cases": len(cases), "datasets": len({c["dataset"] for c in cases}),
            "whole_better": sum(c["whole_better"] for c in cases),
            "windowed_resolved": sum(c["windowed_resolved"] for c in cases),
            "below_resolution": sum(not c["windowed_resolved"] for c in cases),
-           "reasons": {}}
+           "groups": {}, "reasons": {}}
+    for c in cases:
+        group = "/".join(c["dataset"].split("/")[:2])
+        out["groups"][group] = out["groups"].get(group, 0) + 1
     for reason in REASONS:
         sub = [c for c in cases if c["reason"] == reason]
         out["reasons"][reason] = {"cases": len(sub),

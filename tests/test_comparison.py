@@ -228,3 +228,16 @@ def test_rule_check_ranks_every_method_under_each_replayed_rule():
     assert check["random"]["equation"]["reproduced"] == 1.0
     assert check["random"]["simulation_noise"]["size_mean"] == {"exhaustive": 2.0, "forward": 1.0}
     json.dumps(check, allow_nan=False)
+
+
+def test_front_summary_counts_cases_per_rig_and_mode_and_names_missing_terms():
+    from study.front import summary
+    cases = [{"dataset": "wing/mode1/noise0.01/seed0", "windowed_resolved": True,
+              "whole_better": True, "reason": "smaller_size"},
+             {"dataset": "replica/mode2/noise0.01/seed3", "windowed_resolved": False,
+              "whole_better": True, "reason": "own_coefficients"}]
+    counts = summary(cases)
+    assert counts["groups"] == {"wing/mode1": 1, "replica/mode2": 1}
+    text = comparison._front_groups(counts, {"wing/mode1": {"relevant_outside_library": ["p1^2"]},
+                                             "replica/mode2": {"relevant_outside_library": []}})
+    assert "wing/mode1: p1^2: 1 of the 2 cases" in text
