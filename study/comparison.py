@@ -121,10 +121,11 @@ def points_json(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]],
 def section(out_dir: Path, quick: bool) -> tuple[str, dict]:
     """Run the comparison, write its figures into ``out_dir``, return (Markdown, results).
 
-    ``results`` is ``{"methods": {name: aggregated scores}, "ranking": [...], "datasets": {...},
-    "sweeps": {...}, "rules": {...}, "variants": {"equation/random": {...}, ...}}`` (the first
-    keys for the default rule and split); every row is written to ``comparison_points.json``
-    beside the figures.
+    ``results`` is ``{"methods": {name: aggregated scores}, "ranking": [...], "ranking_resolved":
+    [...], "ranking_resolution": {...}, "front_explanation": {"summary", "datasets", "cases"},
+    "datasets": {...}, "sweeps": {...}, "rules": {...}, "variants": {"equation/random": {...},
+    ...}, "rule_check": {split: {rule: {...}}}}`` (the first keys for the default rule and split);
+    every row is written to ``comparison_points.json`` beside the figures.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
