@@ -30,7 +30,6 @@ from study.f16.torsion import (
     PASSAGE_HZ,
     Rung,
     TorsionData,
-    anchored_rung,
     held_out_ladder,
     linear_equation,
     score_simulation,
@@ -98,12 +97,48 @@ class F16Result:
         return rung.to_dict()
 
     def unexplained(self) -> dict:
-        """What the last rung leaves: its relative e_RMS and equation NMSE per test level."""
+        """What the last rung leaves: its relative e_RMS and equation NMSE per test level, its
+        residual's loop against the displacement on the estimation levels with the catalog's
+        verdict, what the next rung refused and why, and the damping at vanishing amplitude."""
         last = self.rungs[-1]
+        eq = last.equation
+        stuck = eq.k + sum(a for t, a in eq.terms.items() if t.startswith("slip("))
+        loops = {level: {key: row[key] for key in ("residual_share", "loop_share",
+                                                   "history_dependent")}
+                 | {"verdict": row["diagnose"]["verdict"]}
+                 for level, row in last.residual.items()}
+        refused = [c.to_dict() for c in last.tried if c.verdict != "accepted"]
+        best_free = min((c for c in refused if c["free"]["passive"] is not None),
+                        key=lambda c: c["free"]["nmse_estimation"], default=None)
         return {"e_rms_relative": {str(k): list(s.e_rms_relative) for k, s in last.e_rms_test.items()},
                 "nmse_equation": {str(k): v for k, v in last.nmse_test.items()},
+                "sensor_1_e_rms_relative": {str(k): s.e_rms_relative[0]
+                                            for k, s in last.e_rms_test.items()},
+                "residual_loop": loops,
+                "catalog": _catalog_verdict(loops, refused),
+                "next_rung_refused": refused,
+                "best_non_passive": best_free,
+                "damping_at_vanishing_amplitude": {
+                    "model": eq.c / (2.0 * np.sqrt(max(stuck, 0.0) * eq.mass)),
+                    f"level_{self.anchor['level']}": self.anchor["damping_ratio"]},
                 "note": "the other five modes are linear (level-3 modal model) in every method; "
                         "their softening with level is not modelled"}
+
+
+def _catalog_verdict(loops: Mapping[str, dict], refused: list[dict]) -> str:
+    """The diagnosis in words: whether the last rung's residual loops and what the catalog can do."""
+    if not loops:
+        return "not diagnosed"
+    shares = [100 * row["loop_share"] for row in loops.values()]
+    looping = all(row["history_dependent"] for row in loops.values())
+    if not looping:
+        return (f"the last rung's residual loops against the displacement by {min(shares):.0f}-"
+                f"{max(shares):.0f} % of its RMS on the estimation levels")
+    return (f"the last rung's residual loops against the displacement on every estimation level "
+            f"({min(shares):.0f}-{max(shares):.0f} % of its RMS differs between loading and "
+            f"unloading at the same displacement and cycle amplitude): a history-dependent force "
+            f"is left; no passive catalog effect added to the model lowers the estimation levels' "
+            f"error by the rule (tried: {len(refused)}), so the catalog cannot express it")
 
 
 def _finite(values) -> list:
@@ -119,11 +154,8 @@ def analyse(folder: str | Path) -> F16Result:
     basis = ModalBasis(model.freq_hz, model.zeta, model.modal_mass, model.shapes,
                        model.shapes_at_shakers[0])
     data, filters, ends, fit = torsion_data(full, basis)
-    rungs, last = held_out_ladder(data)
     anchor = _anchor(folder, data)
-    rung = anchored_rung(data, last, anchor["k0"]) if last is not None else None
-    if rung is not None:
-        rungs.append(rung)
+    rungs, last = held_out_ladder(data, anchor["k0"])
     scores = {"linear": {lv: score_simulation(data, "linear", None, lv) for lv in TEST_LEVELS}}
     nmse = {}
     methods, failed = {"nlrdm": rungs[-1].equation}, {}

@@ -33,8 +33,10 @@ def format_result(result: F16Result) -> str:
                          + (f"   eq NMSE {nm:.3f} %" if nm is not None else ""))
     lines += ["", "ladder (held-out levels 2, 4, 6):"]
     for rung in payload["diagnosis"]["rungs"]:
-        lines.append(f"  {rung['effect']:22} est {rung['nmse_estimation']:.3f} %  test NMSE "
-                     + " ".join(f"{v:.3f}" for v in rung["nmse_test"].values()) + "  e_rms % "
+        name = rung["effect"] + (" (k0 held)" if rung["anchored"] else "")
+        lines.append(f"  {name:24} est {rung['nmse_estimation']:.4f} %, e_rms "
+                     f"{100 * rung['e_rms_estimation_mean']:.1f} %  test NMSE "
+                     + " ".join(f"{v:.4f}" for v in rung["nmse_test"].values()) + "  e_rms % "
                      + " | ".join(" ".join(f"{100 * x:.1f}" for x in v)
                                   for v in rung["e_rms_relative_test"].values()))
     lines += ["", "equivalent linear torsion at the test amplitudes (describing function):"]
@@ -74,17 +76,23 @@ def response_figure(result: F16Result, path: Path, level: int = TEST_LEVELS[1]) 
 def ladder_figure(result: F16Result, path: Path) -> Path:
     """The ladder's equation NMSE and sensor-2 relative e_RMS on each held-out level."""
     rungs = result.rungs
-    names = ["linear (c, k)"] + [f"+ {r.added}" for r in rungs[1:]]
+    names = ["linear (c, k)"] + [f"+ {r.added}" + (" (k0 held)" if r.anchored else "")
+                                 for r in rungs[1:]]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    axes[0].plot(names, [r.nmse_estimation for r in rungs], "ks--", lw=0.8,
+                 label="estimation levels (chose)")
+    axes[1].plot(names, [100 * np.mean([s.e_rms_relative[1] for s in r.e_rms_estimation.values()])
+                         for r in rungs], "ks--", lw=0.8, label="estimation levels (chose)")
     for j, level in enumerate(TEST_LEVELS):
         axes[0].plot(names, [r.nmse_test[level] for r in rungs], "o-", label=f"level {level}")
         axes[1].plot(names, [100 * r.e_rms_test[level].e_rms_relative[1] for r in rungs], "o-",
                      label=f"level {level}")
         axes[1].axhline(100 * result.scores["linear"][level].e_rms_relative[1], color=f"C{j}",
                         ls="--", lw=0.8)
-    axes[0].set_ylabel("equation NMSE on the test level (%)")
+    axes[0].set_ylabel("equation NMSE (%)")
     axes[1].set_ylabel("sensor 2 simulation e_RMS (% of RMS)")
-    axes[1].set_title("dashed: linear modal model (level 3)", fontsize=9)
+    axes[0].set_title("levels 2, 4, 6 held out; black: estimation (block validation)", fontsize=9)
+    axes[1].set_title("coloured dashed: linear modal model (level 3)", fontsize=9)
     for ax in axes:
         ax.tick_params(axis="x", labelrotation=20, labelsize=8)
         ax.grid(alpha=0.3)

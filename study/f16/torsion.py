@@ -11,7 +11,7 @@ the test force (:mod:`study.f16.sensors`) and scored with the benchmark's e_RMS.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.signal
@@ -128,7 +128,8 @@ def _equation(data: TorsionData, selection: Selection, effects: tuple[str, ...])
         mode=data.mode, mass=float(data.basis.mass[data.mode - 1]), c=selection.forced["c"],
         k=selection.forced["k"], terms=dict(selection.coefficients), effects=effects,
         validation={"nmse_equation": selection.nmse_valid},
-        settings=Settings(band_hz=data.band_hz, modes=(data.mode,), start=start, stop=stop))
+        settings=Settings(band_hz=data.band_hz, modes=(data.mode,), start=start, stop=stop,
+                          split=SPLIT))
 
 
 def selection_equation(data: TorsionData, selection: Selection) -> ModalEquation:
@@ -164,86 +165,24 @@ def _slow(record: PhysicalRecord) -> PhysicalRecord:
     return decimate(record, SCORE_DECIMATION)
 
 
-@dataclass(frozen=True)
-class Rung:
-    """One rung of the held-out ladder.
+def passivity(c: float, coefficients: Mapping[str, float]) -> str | None:
+    """Why a torsion equation is not a passive joint model, or None if it is.
 
-    Parameters
-    ----------
-    added : str or None
-        The effect this rung added (None: the linear start).
-    equation : ModalEquation
-        The model identified with every effect added so far, on the estimation levels.
-    nmse_estimation : float
-        Its validation NMSE (%) of Eq. 10 on the estimation levels (what chose the effect).
-    nmse_test : dict of int to float
-        Equation NMSE (%) per test level.
-    e_rms_test : dict of int to LevelScore
-        Simulation e_RMS per test level.
+    A ground-vibration-test structure at rest is passive: its viscous damping ``c`` is
+    nonnegative, a Jenkins element's joint stiffness (a ``slip`` coefficient) is nonnegative, and
+    a dissipative term (dry friction ``tanh(v)``, ``v^3``, ``v*|v|``) opposes the motion. A fit
+    that lowers the equation error with a negative one trades one dissipation for another inside
+    the fitted passage (friction for viscous damping, say) and has no physical reading outside it.
     """
-
-    added: str | None
-    equation: ModalEquation
-    nmse_estimation: float
-    nmse_test: Mapping[int, float]
-    e_rms_test: Mapping[int, LevelScore]
-
-    def to_dict(self) -> dict:
-        """The DESIGN.md ``diagnosis.rungs`` row."""
-        return {"effect": self.added or "linear", "terms": dict(self.equation.terms),
-                "c": self.equation.c, "k": self.equation.k,
-                "nmse_estimation": self.nmse_estimation,
-                "nmse_test": {str(k): v for k, v in self.nmse_test.items()},
-                "e_rms_test": {str(k): list(s.e_rms) for k, s in self.e_rms_test.items()},
-                "e_rms_relative_test": {str(k): list(s.e_rms_relative)
-                                        for k, s in self.e_rms_test.items()}}
-
-
-def _rung(data: TorsionData, added: str | None, equation: ModalEquation) -> Rung:
-    return Rung(added, equation, float(equation.validation["nmse_equation"]),
-                {level: test_nmse(data, equation, level) for level in data.test},
-                {level: score_simulation(data, "nlrdm", equation, level) for level in data.test})
-
-
-def held_out_ladder(data: TorsionData, max_rungs: int = 4,
-                    seed: int = DEFAULT_SEED) -> tuple[list[Rung], Identification | None]:
-    """From the linear model, add the effect the estimation levels ask for, rung by rung.
-
-    At each rung every catalog effect not yet in is tried (NL-RDM on the estimation levels with
-    it added); the one with the least estimation-level validation NMSE is kept if it lowers the
-    previous rung's by at least :data:`MIN_GAIN`. Every rung is scored on the test levels, which
-    never choose anything.
-
-    Returns
-    -------
-    rungs : list of Rung
-    last : Identification or None
-        The last rung's identification (None if no effect was added).
-    """
-    rungs = [_rung(data, None, linear_equation(data, seed))]
-    added: list[str] = []
-    last = None
-    while len(rungs) < max_rungs:
-        tried = {}
-        for name in _candidates(added):
-            try:
-                tried[name] = identify_torsion(data, [*added, name], seed)
-            except IdentificationError:
-                continue
-        if not tried:
-            break
-        best = min(tried, key=lambda n: tried[n].equation.validation["nmse_equation"])
-        if tried[best].equation.validation["nmse_equation"] > (1 - MIN_GAIN) * rungs[-1].nmse_estimation:
-            break
-        added.append(best)
-        last = tried[best]
-        rungs.append(_rung(data, best, last.equation))
-    return rungs, last
-
-
-def _candidates(added: Sequence[str]) -> list[str]:
-    return [name for name in LADDER_EFFECTS
-            if name in EFFECTS and name not in added and effect(name).identifiable]
+    if c < 0.0:
+        return f"negative viscous damping c = {c:.3g} N s/m"
+    for name, value in coefficients.items():
+        kinds = {f.kind for f in parse_term(name).factors}
+        joint = "slip" in kinds
+        dissipative = bool(kinds) and kinds <= {"v", "absv", "tanh", "sign"}
+        if (joint or dissipative) and value < 0.0:
+            return f"negative {'joint stiffness' if joint else 'dissipation'} {name} = {value:.3g}"
+    return None
 
 
 def small_amplitude_stiffness(data: TorsionData, freq_hz: float) -> float:
@@ -253,49 +192,324 @@ def small_amplitude_stiffness(data: TorsionData, freq_hz: float) -> float:
     return float(data.basis.mass[data.mode - 1] * (2 * np.pi * freq_hz) ** 2)
 
 
-def anchored_selection(problem: RegressionProblem, k0: float) -> Selection | None:
-    """The structure search on `problem` with the small-amplitude stiffness held at `k0`.
+def _slip_columns(problem: RegressionProblem) -> np.ndarray:
+    return np.array([any(f.kind == "slip" for f in parse_term(n).factors) for n in problem.names],
+                    dtype=bool)
+
+
+def admissible_selection(problem: RegressionProblem, k0: float | None = None) -> Selection | None:
+    """The structure search on `problem` among passive models (:func:`passivity`), the
+    small-amplitude stiffness held at `k0` if given.
 
     From rest a Jenkins element is stuck, ``slip(p, d) = p``: at vanishing amplitude the modal
     stiffness is ``k + sum A_slip``. Writing ``k = k0 - sum A_slip`` moves ``k0 p`` to the target
     and turns each slip column into ``slip(p, d) - p`` (the stiffness a slipping element loses);
-    ``c`` stays free. A slip coefficient is a joint stiffness, so a size whose best subset has a
-    negative one is refused (no physical Iwan reading) before the tolerance rule picks the size.
+    ``c`` stays free. A size whose best subset is not passive is refused before the tolerance
+    rule picks the size among the others, on the problem's validation rows.
 
     Returns
     -------
     Selection or None
         Coefficients of the original columns (``k`` recovered), scored on the original problem;
-        None if no size has nonnegative slip coefficients.
+        None if no size is passive.
     """
     p = problem.forced[:, problem.forced_names.index("k")]
     v = problem.forced[:, problem.forced_names.index("c")]
-    slip = np.array([any(f.kind == "slip" for f in parse_term(n).factors) for n in problem.names])
-    theta = problem.theta - np.outer(p, slip)
-    anchored = RegressionProblem(theta, problem.y - k0 * p, v[:, None], problem.names, ("c",),
-                                 problem.train, problem.valid)
-    front = exhaustive_search(anchored).best_per_size
-    fits = [anchored.fit(b.columns) for b in front]
-    physical = [not np.any(a[1:][slip[list(b.columns)]] < 0) for a, b in zip(fits, front)]
-    if not any(physical):
+    slip = _slip_columns(problem)
+    if k0 is None:
+        searched = problem
+    else:
+        searched = RegressionProblem(problem.theta - np.outer(p, slip), problem.y - k0 * p,
+                                     v[:, None], problem.names, ("c",), problem.train,
+                                     problem.valid)
+    front = exhaustive_search(searched).best_per_size
+    fits = [searched.fit(b.columns) for b in front]
+    n_forced = len(searched.forced_names)
+    passive = [passivity(float(a[0]), {problem.names[j]: float(x)
+                                       for j, x in zip(b.columns, a[n_forced:])}) is None
+               for a, b in zip(fits, front)]
+    if not any(passive):
         return None
-    chosen = choose_size(np.array([b.nmse if ok else np.inf for b, ok in zip(front, physical)]))
+    chosen = choose_size(np.array([b.nmse if ok else np.inf for b, ok in zip(front, passive)]))
     best, a = front[chosen], fits[chosen]
+    if k0 is None:
+        return Selection.from_coefficients(problem, "exhaustive_passive", best.columns, a, 0.0,
+                                           {"rule": "tolerance, passive"})
     k = k0 - float(np.sum(a[1:][slip[list(best.columns)]]))
     return Selection.from_coefficients(problem, "exhaustive_anchored", best.columns,
                                        np.array([a[0], k, *a[1:]]), 0.0,
-                                       {"k0": k0, "rule": "tolerance, nonnegative slip"})
+                                       {"k0": k0, "rule": "tolerance, passive"})
 
 
-def anchored_rung(data: TorsionData, last: Identification, k0: float) -> Rung | None:
-    """The last rung's library re-searched with the stuck-joint stiffness held at `k0`
-    (:func:`anchored_selection`): the model then tends to the near-linear level's torsion as the
-    amplitude vanishes, instead of to ``k + sum A_slip``. None if the last rung has no slip term
-    (nothing to anchor) or every size has a negative joint stiffness."""
-    if not any(f.kind == "slip" for n in last.problem.names for f in parse_term(n).factors):
-        return None
-    selection = anchored_selection(last.problem, k0)
+def anchored_selection(problem: RegressionProblem, k0: float) -> Selection | None:
+    """:func:`admissible_selection` with the small-amplitude stiffness held at `k0`."""
+    return admissible_selection(problem, k0)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One model a rung of the ladder tried, on the estimation levels only.
+
+    Parameters
+    ----------
+    step : str
+        The effect added.
+    anchored : bool
+        Whether the search held ``k + sum A_slip`` at the small-amplitude stiffness.
+    equation : ModalEquation or None
+        The passive model chosen (None if no size is passive).
+    free : dict
+        What the unconstrained search chose on the same problem: ``c``, ``terms``,
+        ``nmse_estimation`` and why it is not passive (``passive`` None if it is).
+    nmse_estimation : float
+        Block-validation NMSE (%) of Eq. 10 on the estimation levels (inf without a model).
+    e_rms_estimation : float or None
+        Mean relative e_RMS of the three sensors simulated on the estimation levels (computed
+        only when the equation error passed; inf if the simulation diverged).
+    verdict : str
+        ``"accepted"`` or why it was refused.
+    """
+
+    step: str
+    anchored: bool
+    equation: ModalEquation | None
+    free: dict
+    nmse_estimation: float
+    e_rms_estimation: float | None
+    verdict: str
+
+    def to_dict(self) -> dict:
+        """JSON form."""
+        return {"step": self.step, "anchored": self.anchored,
+                "terms": None if self.equation is None else dict(self.equation.terms),
+                "c": None if self.equation is None else self.equation.c,
+                "nmse_estimation": _json_float(self.nmse_estimation),
+                "e_rms_estimation": _json_float(self.e_rms_estimation), "free": self.free,
+                "verdict": self.verdict}
+
+
+def _json_float(value: float | None) -> float | None:
+    return None if value is None or not np.isfinite(value) else float(value)
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One rung of the held-out ladder.
+
+    Parameters
+    ----------
+    added : str or None
+        The effect this rung added (None: the linear start).
+    equation : ModalEquation
+        The model identified with every step so far, on the estimation levels.
+    nmse_estimation : float
+        Its block-validation NMSE (%) of Eq. 10 on the estimation levels (what accepted it).
+    e_rms_estimation : dict of int to LevelScore
+        Its simulation e_RMS on each estimation level (what accepted it too).
+    nmse_test : dict of int to float
+        Equation NMSE (%) per test level (scores only).
+    e_rms_test : dict of int to LevelScore
+        Simulation e_RMS per test level (scores only).
+    tried : tuple of Candidate
+        What the next rung tried, best equation error first (empty on the last rung if the
+        ladder stopped at ``max_rungs``).
+    residual : dict
+        The residual restoring force on the estimation levels and its loop against the
+        displacement (:func:`residual_loops`), and ``diagnose``'s verdict per level.
+    anchored : bool
+        Whether ``k + sum A_slip`` is held at the small-amplitude stiffness (from this rung on).
+    """
+
+    added: str | None
+    equation: ModalEquation
+    nmse_estimation: float
+    e_rms_estimation: Mapping[int, LevelScore]
+    nmse_test: Mapping[int, float]
+    e_rms_test: Mapping[int, LevelScore]
+    tried: tuple[Candidate, ...] = ()
+    residual: Mapping = field(default_factory=dict)
+    anchored: bool = False
+
+    @property
+    def e_rms_estimation_mean(self) -> float:
+        """Mean relative e_RMS over the estimation levels and the three sensors."""
+        return _mean_relative(self.e_rms_estimation)
+
+    def to_dict(self) -> dict:
+        """The DESIGN.md ``diagnosis.rungs`` row (``effect``, ``terms``, ``nmse_test``,
+        ``e_rms_test``) and what chose it."""
+        return {"effect": self.added or "linear", "terms": dict(self.equation.terms),
+                "c": self.equation.c, "k": self.equation.k, "anchored": self.anchored,
+                "nmse_estimation": self.nmse_estimation,
+                "e_rms_relative_estimation": {str(k): list(s.e_rms_relative)
+                                              for k, s in self.e_rms_estimation.items()},
+                "e_rms_estimation_mean": _json_float(self.e_rms_estimation_mean),
+                "nmse_test": {str(k): v for k, v in self.nmse_test.items()},
+                "e_rms_test": {str(k): list(s.e_rms) for k, s in self.e_rms_test.items()},
+                "e_rms_relative_test": {str(k): list(s.e_rms_relative)
+                                        for k, s in self.e_rms_test.items()},
+                "tried_next": [c.to_dict() for c in self.tried],
+                "residual": dict(self.residual)}
+
+
+def _mean_relative(scores: Mapping[int, LevelScore]) -> float:
+    return float(np.mean([s.e_rms_relative for s in scores.values()]))
+
+
+def estimation_scores(data: TorsionData, equation: ModalEquation) -> dict[int, LevelScore]:
+    """The sensors simulated from the force of each estimation level (free run, e_RMS)."""
+    return {level: score_simulation(data, "nlrdm", equation, level) for level in data.estimation}
+
+
+def _candidates(added: Sequence[str], effects: Sequence[str]) -> list[str]:
+    return [name for name in effects
+            if name in EFFECTS and name not in added and effect(name).identifiable]
+
+
+def _try(data: TorsionData, step: str, ident: Identification, k0: float | None) -> Candidate:
+    """The passive (and, with `k0`, anchored) model of an identification's problem."""
+    free = ident.equation
+    free_row = {"c": free.c, "terms": dict(free.terms),
+                "nmse_estimation": float(free.validation["nmse_equation"]),
+                "passive": passivity(free.c, free.terms)}
+    selection = admissible_selection(ident.problem, k0)
     if selection is None:
-        return None
-    equation = selection_equation(data, selection)
-    return _rung(data, "small_amplitude_anchor", equation)
+        return Candidate(step, k0 is not None, None, free_row, float("inf"), None,
+                         "no passive model")
+    return Candidate(step, k0 is not None, selection_equation(data, selection), free_row,
+                     selection.nmse_valid, None, "")
+
+
+def climb(data: TorsionData, k0: float, max_rungs: int = 4, seed: int = DEFAULT_SEED,
+          effects: Sequence[str] = LADDER_EFFECTS) -> tuple[list[Rung], Identification | None]:
+    """From the linear model, add the step the estimation levels ask for, rung by rung.
+
+    At each rung every catalog effect not yet in is tried (NL-RDM on the estimation levels with
+    it added, the search restricted to passive models, :func:`admissible_selection`); a library
+    with a Jenkins element is searched twice, free and with ``k + sum A_slip`` held at `k0` (the
+    small-amplitude stiffness of the near-linear level), and once a rung is anchored every later
+    one is. The candidates are taken best estimation-level
+    block-validation NMSE first; the first that lowers the last rung's by :data:`MIN_GAIN` *and*
+    lowers the mean relative e_RMS of the sensors simulated on the estimation levels is the next
+    rung (the rule of ``nlrdm.diagnosis.diagnose(accept="simulation")``, on the benchmark's own
+    figure of merit). The test levels are not read.
+
+    Returns
+    -------
+    rungs : list of Rung
+        Scored on the estimation levels only (``nmse_test``, ``e_rms_test`` empty).
+    last : Identification or None
+        The identification whose problem holds the last rung's library (None: linear).
+    """
+    linear = linear_equation(data, seed)
+    rungs = [Rung(None, linear, float(linear.validation["nmse_equation"]),
+                  estimation_scores(data, linear), {}, {})]
+    added: list[str] = []
+    anchored, last = False, None
+    while len(rungs) < max_rungs:
+        tried = []
+        for name in _candidates(added, effects):
+            try:
+                ident = identify_torsion(data, [*added, name], seed)
+            except IdentificationError:
+                continue
+            slips = bool(_slip_columns(ident.problem).any())
+            for held in (True,) if anchored else (False, True) if slips else (False,):
+                tried.append((_try(data, name, ident, k0 if held else None), ident))
+        tried.sort(key=lambda item: item[0].nmse_estimation)
+        chosen, judged = None, []
+        for candidate, ident in tried:
+            if chosen is not None or candidate.equation is None:
+                judged.append(candidate)
+                continue
+            if candidate.nmse_estimation > (1 - MIN_GAIN) * rungs[-1].nmse_estimation:
+                judged.append(replace(candidate, verdict=(
+                    f"equation error {candidate.nmse_estimation:.4f} % does not fall "
+                    f"{100 * MIN_GAIN:g} % below {rungs[-1].nmse_estimation:.4f} %")))
+                continue
+            scores = estimation_scores(data, candidate.equation)
+            mean = _mean_relative(scores)
+            before = rungs[-1].e_rms_estimation_mean
+            if not mean < before:
+                judged.append(replace(candidate, e_rms_estimation=mean, verdict=(
+                    f"simulation e_RMS on the estimation levels rises ({_percent(mean)} against "
+                    f"{_percent(before)})")))
+                continue
+            judged.append(replace(candidate, e_rms_estimation=mean, verdict="accepted"))
+            chosen = (candidate, ident, scores)
+        rungs[-1] = replace(rungs[-1], tried=tuple(judged))
+        if chosen is None:
+            break
+        candidate, ident, scores = chosen
+        anchored = anchored or candidate.anchored
+        added.append(candidate.step)
+        last = ident
+        rungs.append(Rung(candidate.step, candidate.equation, candidate.nmse_estimation, scores,
+                          {}, {}, anchored=anchored))
+    return rungs, last
+
+
+def _percent(value: float) -> str:
+    return "diverged" if not np.isfinite(value) else f"{100 * value:.2f} %"
+
+
+def score_rung(data: TorsionData, rung: Rung) -> Rung:
+    """The rung scored on the test levels (equation NMSE and simulation e_RMS): scores only."""
+    return replace(rung, nmse_test={level: test_nmse(data, rung.equation, level) for level in data.test},
+                   e_rms_test={level: score_simulation(data, "nlrdm", rung.equation, level)
+                               for level in data.test})
+
+
+def held_out_ladder(data: TorsionData, k0: float, max_rungs: int = 4, seed: int = DEFAULT_SEED,
+                    effects: Sequence[str] = LADDER_EFFECTS,
+                    diagnose_rungs: bool = True) -> tuple[list[Rung], Identification | None]:
+    """:func:`climb` on the estimation levels, each rung's residual diagnosed there
+    (:func:`residual_loops`), then every rung scored on the test levels."""
+    rungs, last = climb(data, k0, max_rungs, seed, effects)
+    if diagnose_rungs:
+        rungs = [replace(r, residual=residual_loops(data, r.equation, effects)) for r in rungs]
+    return [score_rung(data, r) for r in rungs], last
+
+
+def residual_loops(data: TorsionData, equation: ModalEquation,
+                   effects: Sequence[str] = LADDER_EFFECTS) -> dict:
+    """The rung's residual restoring force on each estimation level, and what the catalog says.
+
+    Per level: the residual of Eq. 10 with the rung's own coefficients over the fitted passage,
+    its RMS against the measured restoring force's, how much of it loops against the
+    displacement (:func:`nlrdm.diagnosis.residuals.residual_loop`: the half difference between
+    loading and unloading at the same displacement and cycle amplitude), and the verdict of
+    :func:`nlrdm.diagnosis.suspects.diagnose` (``accept="simulation"``) on that level, which
+    refits the rung's terms freely on the level's validation blocks and tries every catalog
+    effect of `effects` on its residual.
+    """
+    from nlrdm.diagnosis.residuals import residual_loop
+    from nlrdm.diagnosis.suspects import diagnose
+
+    start, stop = _common_window(data)
+    terms = [parse_term(n) for n in equation.terms]
+    coefficients = np.array([equation.c, equation.k, *equation.terms.values()])
+    r = data.mode - 1
+    out = {}
+    for level, record in data.estimation.items():
+        states = modal_states(record, data.band_hz, start, stop)
+        problem = regression_problem(record, states, terms, DEFAULT_SEED, SPLIT)
+        residual = problem.y - problem.design(range(len(terms)), np.arange(problem.y.size)) @ coefficients
+        rows = np.flatnonzero(states.window)
+        loop = residual_loop(states.p[rows, r], states.v[rows, r], residual)
+        report = diagnose(record, equation, effects=effects, accept="simulation")
+        top = report.suspects[0] if report.suspects else None
+        out[str(level)] = {
+            "residual_share": float(np.sqrt(np.mean(residual**2)) / np.sqrt(np.mean(problem.y**2))),
+            "loop_share": loop.share, "loop_rms_n": loop.rms,
+            "history_dependent": loop.history_dependent,
+            "diagnose": {"nmse": report.nmse, "loop_share": report.loop.share,
+                         "verdict": report.verdict, "accepted": None if report.accepted is None
+                         else report.accepted.effect,
+                         "top_suspect": None if top is None else top.effect,
+                         "top_terms": None if top is None else list(top.terms),
+                         "top_nmse_after": None if top is None else top.nmse_after,
+                         "simulation_windows": report.simulation_windows,
+                         "simulation_windows_after": report.simulation_windows_after,
+                         "unexplained": report.unexplained}}
+    return out
