@@ -193,3 +193,129 @@ def test_report_section_without_the_files_says_where_to_get_them(tmp_path):
 
     text, numbers = section(tmp_path, data=tmp_path / "absent")
     assert text.startswith(TITLE) and "nonlinearbenchmark.org" in text and numbers is None
+
+
+# --- the held-out ladder and its diagnosis on the real torsion ---------------------------------
+
+LEVEL3_BASIS = ModalBasis(
+    np.array([3.419271, 3.859619, 5.151193, 6.572252, 7.219984, 9.119853]),
+    np.array([0.018805, 0.029275, 0.010195, 0.009902, 0.010065, 0.008491]),
+    np.array([821.957406, 1305.674159, 893.931133, 1136.342844, 151.721936, 207.792515]),
+    np.array([[0.743743, 0.838114, 0.580448, 0.584893, 0.485926, 0.290559],
+              [1.0, 1.0, 1.0, 0.924393, 1.0, 1.0],
+              [0.936377, 0.947612, 0.874983, 1.0, 0.949826, 0.85936]]),
+    np.array([0.743743, 0.838114, 0.580448, 0.584893, 0.485926, 0.290559]))
+"""Level 3's linear modal model as ``estimate_modal_model`` gives it (rounded to 6 decimals):
+the modal stage takes minutes and is tested in test_f16_linear.py; the ladder's tests start here."""
+LEVEL1_TORSION_HZ = 7.317539
+"""Level 1's torsion frequency (its linear modal model), the small-amplitude anchor."""
+FAST_EFFECTS = ("cubic_stiffness", "coulomb_friction", "jenkins_joint", "iwan_joint")
+"""The effects the tests' ladder tries: the full catalog's winner and its nearest rivals."""
+
+
+@pytest.fixture(scope="module")
+def torsion_levels():
+    """Sweep levels 2-7, decimated, in the torsion coordinate (mode 5 alone, as the study)."""
+    from study.f16.analysis import DECIMATION, _with_coordinate
+    from study.f16.data import ESTIMATION_LEVELS, TEST_LEVELS
+    from study.f16.torsion import PASSAGE_HZ, small_amplitude_stiffness
+
+    folder = find_data()
+    physical = {lv: decimate(load_level(folder, "sweep", lv), DECIMATION)
+                for lv in (*ESTIMATION_LEVELS, *TEST_LEVELS)}
+    windows = {lv: passage_window(r, PASSAGE_HZ) for lv, r in physical.items()}
+    data = _with_coordinate(physical, windows, LEVEL3_BASIS, 5, (5,))
+    return data, small_amplitude_stiffness(data, LEVEL1_TORSION_HZ)
+
+
+@pytest.fixture(scope="module")
+def climbed(torsion_levels):
+    from study.f16.torsion import climb
+
+    data, k0 = torsion_levels
+    return climb(data, k0, max_rungs=3, effects=FAST_EFFECTS)[0]
+
+
+def test_passivity_refuses_negative_damping_joint_stiffness_and_friction_only():
+    from study.f16.torsion import passivity
+
+    assert "viscous damping" in passivity(-1.0, {})
+    assert "joint stiffness" in passivity(1.0, {"slip(p5,0.001)": -1.0})
+    assert "dissipation" in passivity(1.0, {"tanh(v5/0.01)": -2.0})
+    assert passivity(1.0, {"p5^3": -1e9, "gap(p5,0.001)": -5.0, "slip(p5,0.001)": 3.0}) is None
+
+
+def test_each_accepted_rung_lowers_both_estimation_errors_and_is_passive(climbed):
+    from study.f16.torsion import MIN_GAIN, passivity
+
+    # one joint rung, then no further effect passes the rule (a third was allowed)
+    assert len(climbed) == 2 and climbed[1].added == "iwan_joint" and climbed[1].anchored
+    assert climbed[1].tried and all(c.verdict != "accepted" for c in climbed[1].tried)
+    for before, after in zip(climbed, climbed[1:]):
+        assert after.nmse_estimation <= (1 - MIN_GAIN) * before.nmse_estimation
+        assert after.e_rms_estimation_mean < before.e_rms_estimation_mean
+        assert passivity(after.equation.c, after.equation.terms) is None
+    stuck = climbed[1].equation.k + sum(climbed[1].equation.terms.values())
+    assert stuck == pytest.approx(LEVEL3_BASIS.mass[4] * (2 * np.pi * LEVEL1_TORSION_HZ) ** 2)
+    # the unconstrained Iwan fit is lower in equation error, but with negative viscous damping
+    free = next(c.free for c in climbed[0].tried if c.step == "iwan_joint" and not c.anchored)
+    assert free["nmse_estimation"] < climbed[1].nmse_estimation and free["c"] < 0.0
+    assert "negative viscous damping" in free["passive"]
+
+
+def test_held_out_errors_do_not_rise_rung_to_rung(torsion_levels, climbed):
+    from study.f16.torsion import score_rung, score_simulation
+
+    data, _ = torsion_levels
+    scored = [score_rung(data, r) for r in climbed]
+    for before, after in zip(scored, scored[1:]):
+        for level in data.test:
+            assert after.nmse_test[level] <= before.nmse_test[level]
+            assert np.all(np.array(after.e_rms_test[level].e_rms_relative)
+                          <= np.array(before.e_rms_test[level].e_rms_relative))
+    for level in data.test:  # and the last rung beats the linear modal model at sensors 2, 3
+        linear = score_simulation(data, "linear", None, level).e_rms
+        assert np.all(np.array(scored[-1].e_rms_test[level].e_rms[1:]) < np.array(linear[1:]))
+
+
+def test_no_choice_reads_the_test_levels(torsion_levels, climbed):
+    import dataclasses
+
+    from study.f16.torsion import climb
+
+    data, k0 = torsion_levels
+    rng = np.random.default_rng(1)
+
+    def garbage(record):
+        return dataclasses.replace(record, force=rng.normal(size=record.force.shape),
+                                   accel=rng.normal(size=record.accel.shape))
+
+    spoiled = dataclasses.replace(
+        data, test={lv: garbage(r) for lv, r in data.test.items()},
+        physical={lv: garbage(r) if lv in data.test else r for lv, r in data.physical.items()})
+    again = climb(spoiled, k0, max_rungs=3, effects=FAST_EFFECTS)[0]
+    assert [(r.added, r.equation.c, r.equation.k, r.equation.terms) for r in again] \
+        == [(r.added, r.equation.c, r.equation.k, r.equation.terms) for r in climbed]
+
+
+def test_residual_of_the_last_rung_loops_and_the_catalog_cannot_express_it(torsion_levels, climbed):
+    from nlrdm.diagnosis.residuals import LOOP_SHARE
+    from nlrdm.diagnosis.suspects import diagnose
+    from study.f16.torsion import residual_loops
+
+    data, _ = torsion_levels
+    last = climbed[-1].equation
+    loops = residual_loops(data, last, FAST_EFFECTS)
+    assert set(loops) == {str(lv) for lv in data.estimation}
+    for row in loops.values():
+        assert row["loop_share"] >= LOOP_SHARE and row["history_dependent"]
+        # what diagnose asks for on one level (refitting freely) the ladder tried on all three
+        # with the passive search, and refused
+        asked = row["diagnose"]["accepted"]
+        if asked is not None:
+            assert any(c.step == asked and c.verdict != "accepted" for c in climbed[-1].tried)
+    # diagnose rebuilt the equation's problem: its passage, its band, its blocks
+    report = diagnose(data.estimation[3], last, effects=FAST_EFFECTS, accept="simulation")
+    settings = last.settings
+    assert settings.split == "blocks" and settings.modes == (5,)
+    assert settings.start <= report.comparison.t[0] < report.comparison.t[-1] <= settings.stop

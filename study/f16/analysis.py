@@ -156,6 +156,7 @@ def analyse(folder: str | Path) -> F16Result:
     data, filters, ends, fit = torsion_data(full, basis)
     anchor = _anchor(folder, data)
     rungs, last = held_out_ladder(data, anchor["k0"])
+    _score_refused(data, rungs)
     scores = {"linear": {lv: score_simulation(data, "linear", None, lv) for lv in TEST_LEVELS}}
     nmse = {}
     methods, failed = {"nlrdm": rungs[-1].equation}, {}
@@ -174,6 +175,29 @@ def analyse(folder: str | Path) -> F16Result:
     return F16Result(modal=_modal_json(model), levels=level_rows(tracks), tracks=tracks, data=data,
                      filters=filters, coordinate_fit=fit, ends=ends, rungs=rungs, scores=scores, nmse=nmse,
                      physics=physics(data, rungs[-1]), failed=failed, anchor=anchor)
+
+
+def _score_refused(data: TorsionData, rungs: list[Rung]) -> None:
+    """Score on the test levels the unconstrained fits the ladder refused as not passive
+    (their ``free`` rows gain ``nmse_test`` and ``e_rms_relative_test``): scores only, to show
+    what the refusal costs or saves there; the ladder has already been chosen."""
+    from nlrdm.model.equation import ModalEquation
+
+    done: dict[tuple, dict] = {}
+    for candidate in (c for rung in rungs for c in rung.tried):
+        free = candidate.free
+        if free["passive"] is None:
+            continue
+        key = (free["c"], tuple(free["terms"].items()))
+        if key not in done:
+            equation = ModalEquation(data.mode, float(data.basis.mass[data.mode - 1]), free["c"],
+                                     free["k"], dict(free["terms"]))
+            done[key] = {
+                "nmse_test": {str(lv): test_nmse(data, equation, lv) for lv in TEST_LEVELS},
+                "e_rms_relative_test": {
+                    str(lv): _finite(score_simulation(data, "free", equation, lv).e_rms_relative)
+                    for lv in TEST_LEVELS}}
+        free.update(done[key])
 
 
 def _anchor(folder: str | Path, data: TorsionData) -> dict:

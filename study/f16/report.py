@@ -85,27 +85,132 @@ def _physics_text(payload: dict) -> str:
 
 
 def _anchor_text(payload: dict) -> str:
-    """How the rungs were chosen, and the small-amplitude anchor of the last one."""
+    """How the rungs were chosen (estimation levels only), what each one is, what was refused."""
     anchor, rungs = payload["torsion"]["anchor"], payload["diagnosis"]["rungs"]
     mass = payload["torsion"]["mass"]
-    chosen = [r for r in rungs if r["effect"] != "small_amplitude_anchor"]
-    ladder, free = " → ".join(r["effect"] for r in chosen), chosen[-1]
-    zeta0 = payload["torsion"]["c"] / (2 * np.sqrt(anchor["k0"] * mass))
-    stuck = free["k"] + sum(a for t, a in free["terms"].items() if t.startswith("slip("))
-    stuck_text = (f"; the free fit's stuck stiffness k + ΣA_slip = {stuck:.4g} N/m is "
-                  f"{np.sqrt(max(stuck, 0.0) / mass) / (2 * np.pi):.2f} Hz")
-    return ("**Choosing on the estimation levels, extrapolating physically.** The ladder's rungs "
-            "are chosen on the estimation levels' contiguous validation blocks (a random half split "
-            "of a sweep validates each sample on its trained neighbours and kept a clearance rung that "
-            "the test levels refused): " + ladder + ". From rest a Jenkins element is stuck, so the "
-            "free fit tends at vanishing amplitude to k + ΣA_slip, not to the near-linear torsion"
-            + (stuck_text if free["effect"] != "linear" else "") + f", against level {anchor['level']}'s "
-            f"{anchor['frequency_hz']:.3f} Hz. The last rung re-searches the same Iwan elements with "
-            f"k + ΣA_slip held at k0 = m (2π f1)² = {anchor['k0']:.4g} N/m from level "
-            f"{anchor['level']}'s linear modal model (near-linear, not a test level): each slip column "
-            "becomes slip(p, d) − p, the stiffness an element loses when it slips; c stays free; a "
-            "size whose best subset has a negative joint stiffness is refused; the tolerance rule "
-            "on the estimation levels' block validation NMSE picks the size. No choice reads levels "
-            f"2, 4 or 6. The damping is not anchored: at vanishing amplitude the model's damping "
-            f"ratio is {100 * zeta0:.2f} % against level {anchor['level']}'s "
-            f"{100 * anchor['damping_ratio']:.2f} %.")
+    rule = ("**The diagnosis ladder, chosen on the estimation levels only.** From the linear model "
+            "(c, k fitted jointly to levels 3, 5, 7), each rung tries every catalog effect not yet "
+            "in: NL-RDM on the estimation levels with it added, the exhaustive search restricted to "
+            "passive models (viscous damping c ≥ 0, each Jenkins element's joint stiffness ≥ 0, "
+            "each dissipative term opposing the motion: a passive structure at rest has no "
+            "negative damping), the tolerance rule on the levels' contiguous validation blocks "
+            "picking the size. A library with a Jenkins element is searched twice, free and with "
+            f"its stuck stiffness k + ΣA_slip held at k0 = m (2π f1)² = {anchor['k0']:.4g} N/m, "
+            f"level {anchor['level']}'s torsion ({anchor['frequency_hz']:.3f} Hz, near-linear, not "
+            "a test level): from rest every element is stuck, so that is the model's stiffness at "
+            "vanishing amplitude. The candidates are taken best block-validation NMSE first; the "
+            "first one that lowers the last rung's by 5 % *and* lowers the mean relative e_RMS of "
+            "the three sensors simulated from the force of levels 3, 5, 7 becomes the next rung "
+            "(the rule of `diagnose(accept=\"simulation\")`, on the benchmark's own figure of "
+            "merit). Levels 2, 4, 6 only score.")
+    lines = [rule, ""]
+    for i, rung in enumerate(rungs):
+        est = rung["e_rms_relative_estimation"]
+        name = rung["effect"] + (" with k0 held" if rung["anchored"] else "")
+        lines.append(
+            f"- Rung {i}, **{name}**: estimation NMSE {rung['nmse_estimation']:.4f} %, simulated "
+            f"e_RMS on levels 3/5/7 (sensors 1-3, % of RMS) "
+            + "; ".join(" ".join(f"{100 * x:.1f}" for x in v) for v in est.values())
+            + f" (mean {100 * rung['e_rms_estimation_mean']:.2f} %); held out: equation NMSE "
+            + " / ".join(f"{v:.4f}" for v in rung["nmse_test"].values()) + " % (levels 2/4/6), e_RMS "
+            + "; ".join(" ".join(f"{100 * x:.1f}" for x in v)
+                        for v in rung["e_rms_relative_test"].values()) + " %.")
+    lines += ["", _free_text(rungs), "", _coefficient_text(rungs[-1], mass, anchor), "",
+              _loop_text(payload)]
+    return "\n".join(lines)
+
+
+def _free_text(rungs: list[dict]) -> str:
+    """Why the unconstrained fit, lower in equation error, is refused, with its held-out numbers."""
+    if len(rungs) < 2:
+        return ""
+    same = [c["free"] | {"step": c["step"]} for c in rungs[0]["tried_next"]
+            if c["step"] == rungs[1]["effect"] and c["free"]["passive"] is not None
+            and "nmse_test" in c["free"]]
+    if not same:
+        return ""
+    first, chosen = same[0], rungs[1]
+    terms = ", ".join(f"{a:.4g} {t}" for t, a in first["terms"].items())
+    return (f"**Why the free fit is refused, and why the old anchor rung raised the held-out "
+            f"equation error.** Without the passivity rule the search on the {first['step']} "
+            f"library picks c = {first['c']:.4g} N s/m with {terms}: estimation NMSE "
+            f"{first['nmse_estimation']:.4f} %, held-out equation NMSE "
+            + " / ".join(f"{v:.4f}" for v in first["nmse_test"].values())
+            + " %, but e_RMS " + "; ".join(" ".join("unstable" if x is None else f"{100 * x:.1f}"
+                                                   for x in v)
+                                          for v in first["e_rms_relative_test"].values())
+            + " %. Its small slip displacement element is fully slipping at every test amplitude: a "
+            "friction force of constant size, which inside the fitted passage does the work of "
+            "viscous damping, so c goes negative. The equation error of a passage rewards that trade; "
+            "outside the passage (the sweep's approach and departure, and level 2's smaller "
+            "amplitude) the negative damping and the stiff stuck element (k + ΣA_slip far above "
+            "level 1's stiffness) simulate the sensors worse. The earlier report appended the "
+            "anchored search after this free rung without a rule, so the ladder went from this "
+            "model's held-out equation error to the anchored one's, which is higher at levels 4 "
+            "and 6: the anchor is a constraint, and it raised the estimation levels' equation "
+            f"error as well ({first['nmse_estimation']:.4f} → {chosen['nmse_estimation']:.4f} %): "
+            "no rule on the estimation levels would have accepted it after the free fit. Against "
+            "the linear rung, the passive anchored model lowers both estimation errors and every "
+            "held-out error. Every non-passive fit the ladder "
+            "met, with its held-out scores, is in the JSON (`diagnosis.rungs[].tried_next[].free`).")
+
+
+def _coefficient_text(rung: dict, mass: float, anchor: dict) -> str:
+    """Each coefficient of the last rung in physical terms."""
+    slips = {t: a for t, a in rung["terms"].items() if t.startswith("slip(")}
+    if not slips:
+        return ""
+    stuck = rung["k"] + sum(slips.values())
+    parts = []
+    for term, a in slips.items():
+        d = float(term.split(",")[1].rstrip(")"))
+        parts.append(f"{term}: a joint stiffness of {a:.4g} N/m that sticks below {1e3 * d:.3g} mm of "
+                     f"modal displacement and then slides at a modal friction force A·d = {a * d:.3g} N")
+    return ("**What the coefficients mean.** "
+            + "; ".join(parts)
+            + f". Stuck, the torsion's stiffness is k + ΣA_slip = {stuck:.4g} N/m "
+            f"({np.sqrt(stuck / mass) / (2 * np.pi):.3f} Hz, level {anchor['level']}'s "
+            f"{anchor['frequency_hz']:.3f} Hz by construction); with every element sliding it falls "
+            f"to k = {rung['k']:.4g} N/m ({np.sqrt(rung['k'] / mass) / (2 * np.pi):.3f} Hz): the "
+            "back connection of the payload interface slipping progressively (microslip at the "
+            "smaller slip displacement, then macroslip). The viscous c = "
+            f"{rung['c']:.4g} N s/m gives a damping ratio of "
+            f"{100 * rung['c'] / (2 * np.sqrt(stuck * mass)):.2f} % at vanishing amplitude; each "
+            "sliding element adds the friction loop's energy on top, which grows with amplitude.")
+
+
+def _loop_text(payload: dict) -> str:
+    """The residual's loop against the displacement per rung and the catalog's verdict."""
+    rows = []
+    for rung in payload["diagnosis"]["rungs"]:
+        res = rung["residual"]
+        if not res:
+            continue
+        rows.append(f"{rung['effect']}: residual "
+                    + ", ".join(f"{100 * r['residual_share']:.1f} %" for r in res.values())
+                    + " of the restoring force's RMS, looping by "
+                    + ", ".join(f"{100 * r['loop_share']:.0f} %" for r in res.values())
+                    + " of its RMS; `diagnose`: " + "; ".join(
+                        f"level {lv} {r['diagnose']['verdict']}" for lv, r in res.items()))
+    un = payload["diagnosis"]["unexplained"]
+    damping = un["damping_at_vanishing_amplitude"]
+    anchor_key = next(k for k in damping if k != "model")
+    sensor1 = ", ".join(f"{100 * v:.0f} %" for v in un["sensor_1_e_rms_relative"].values())
+    return ("**History dependence.** On the estimation levels 3, 5, 7 the residual restoring force "
+            "of each rung, with the rung's own coefficients, is binned by displacement and cycle "
+            "amplitude separately while loading and unloading (`nlrdm.diagnosis.residuals."
+            "residual_loop`; 25 % of the residual's RMS marks it history-dependent), and "
+            "`nlrdm.diagnosis.diagnose` is run on each level with the equation's settings (band, "
+            "torsion mode alone, fit passage start and stop, contiguous blocks; it refits the "
+            "terms on that level alone) and tries the catalog's effects on the residual, accepted "
+            "only if the windowed simulation error falls too. " + ". ".join(rows) + ".\n\n"
+            "**What remains unexplained.** " + un["catalog"] + ". Also: sensor 1, at the shaker, "
+            f"keeps {sensor1} e_RMS on levels 2/4/6 under every method: its response is dominated "
+            "by the other modes, kept linear from the level-3 modal model although the level "
+            "tracking shows every one of them softening and gaining damping with force; the "
+            f"model's damping ratio at vanishing amplitude is {100 * damping['model']:.2f} % against "
+            f"{anchor_key.replace('_', ' ')}'s {100 * damping[anchor_key]:.2f} % (the passage "
+            "fits c with the joints slipping, where viscous damping and friction are hard to tell "
+            "apart); and the test levels' equation NMSE, "
+            + " / ".join(f"{v:.3f}" for v in un["nmse_equation"].values()) + " %, is of the restoring "
+            "force inside the band G of the passage only.")

@@ -369,7 +369,7 @@ def _candidates(added: Sequence[str], effects: Sequence[str]) -> list[str]:
 def _try(data: TorsionData, step: str, ident: Identification, k0: float | None) -> Candidate:
     """The passive (and, with `k0`, anchored) model of an identification's problem."""
     free = ident.equation
-    free_row = {"c": free.c, "terms": dict(free.terms),
+    free_row = {"c": free.c, "k": free.k, "terms": dict(free.terms),
                 "nmse_estimation": float(free.validation["nmse_equation"]),
                 "passive": passivity(free.c, free.terms)}
     selection = admissible_selection(ident.problem, k0)
