@@ -4,7 +4,10 @@ Pipeline: levels → decimate (400 → 100 Hz: the 7.3 Hz mode and its third har
 50 Hz) → linear modal model of the lowest estimation level → torsion coordinate (band-limited
 modal filter, :mod:`study.f16.coordinate`) → fit window = the sweep's passage through the
 resonance → Eq. 10 on the three levels jointly (:func:`nlrdm.nonlinear.identify.identify`, one
-split per level) → held-out ladder of effects → each model simulated at the three sensors from
+split per level) → the ladder of effects, each rung accepted on the estimation levels alone
+(block-validation equation error and simulated e_RMS both fall; passive models only; a Jenkins
+library also searched with its stuck stiffness held at level 1's) → every rung's residual loop and
+``diagnose`` verdict on the estimation levels → each model simulated at the three sensors from
 the test force (:mod:`study.f16.sensors`) and scored with the benchmark's e_RMS.
 """
 
