@@ -178,8 +178,9 @@ def analyse(folder: str | Path) -> F16Result:
 
 
 def _score_refused(data: TorsionData, rungs: list[Rung]) -> None:
-    """Score on the test levels the unconstrained fits the ladder refused as not passive
-    (their ``free`` rows gain ``nmse_test`` and ``e_rms_relative_test``): scores only, to show
+    """Score the unconstrained fits the ladder refused as not passive (their ``free`` rows gain
+    the mean relative e_RMS simulated on the estimation levels, ``nmse_test`` and
+    ``e_rms_relative_test``): scores only, to show
     what the refusal costs or saves there; the ladder has already been chosen."""
     from nlrdm.model.equation import ModalEquation
 
@@ -192,7 +193,10 @@ def _score_refused(data: TorsionData, rungs: list[Rung]) -> None:
         if key not in done:
             equation = ModalEquation(data.mode, float(data.basis.mass[data.mode - 1]), free["c"],
                                      free["k"], dict(free["terms"]))
+            estimation = [score_simulation(data, "free", equation, lv).e_rms_relative
+                          for lv in data.estimation]
             done[key] = {
+                "e_rms_estimation_mean": _finite([np.mean(estimation)])[0],
                 "nmse_test": {str(lv): test_nmse(data, equation, lv) for lv in TEST_LEVELS},
                 "e_rms_relative_test": {
                     str(lv): _finite(score_simulation(data, "free", equation, lv).e_rms_relative)

@@ -115,12 +115,12 @@ def _anchor_text(payload: dict) -> str:
             + " / ".join(f"{v:.4f}" for v in rung["nmse_test"].values()) + " % (levels 2/4/6), e_RMS "
             + "; ".join(" ".join(f"{100 * x:.1f}" for x in v)
                         for v in rung["e_rms_relative_test"].values()) + " %.")
-    lines += ["", _free_text(rungs), "", _coefficient_text(rungs[-1], mass, anchor), "",
+    lines += ["", _free_text(rungs, mass), "", _coefficient_text(rungs[-1], mass, anchor), "",
               _loop_text(payload)]
     return "\n".join(lines)
 
 
-def _free_text(rungs: list[dict]) -> str:
+def _free_text(rungs: list[dict], mass: float) -> str:
     """Why the unconstrained fit, lower in equation error, is refused, with its held-out numbers."""
     if len(rungs) < 2:
         return ""
@@ -131,6 +131,12 @@ def _free_text(rungs: list[dict]) -> str:
         return ""
     first, chosen = same[0], rungs[1]
     terms = ", ".join(f"{a:.4g} {t}" for t, a in first["terms"].items())
+    slips = {t: a for t, a in first["terms"].items() if t.startswith("slip(")}
+    smallest = min(slips, key=lambda t: float(t.split(",")[1].rstrip(")")), default=None)
+    friction = "" if smallest is None else (
+        f" ({smallest}: A·d = {slips[smallest] * float(smallest.split(',')[1].rstrip(')')):.3g} N)")
+    stuck = first["k"] + sum(slips.values())
+    sim = first.get("e_rms_estimation_mean")
     return (f"**Why the free fit is refused, and why the old anchor rung raised the held-out "
             f"equation error.** Without the passivity rule the search on the {first['step']} "
             f"library picks c = {first['c']:.4g} N s/m with {terms}: estimation NMSE "
@@ -139,12 +145,24 @@ def _free_text(rungs: list[dict]) -> str:
             + " %, but e_RMS " + "; ".join(" ".join("unstable" if x is None else f"{100 * x:.1f}"
                                                    for x in v)
                                           for v in first["e_rms_relative_test"].values())
-            + " %. Its small slip displacement element is fully slipping at every test amplitude: a "
-            "friction force of constant size, which inside the fitted passage does the work of "
-            "viscous damping, so c goes negative. The equation error of a passage rewards that trade; "
-            "outside the passage (the sweep's approach and departure, and level 2's smaller "
-            "amplitude) the negative damping and the stiff stuck element (k + ΣA_slip far above "
-            "level 1's stiffness) simulate the sensors worse. The earlier report appended the "
+            + " % (sensors 1-3, levels 2/4/6). Its smallest slip displacement element is fully "
+            f"slipping at every test amplitude: a friction force of constant size{friction}, which "
+            "inside the fitted passage does the work of viscous damping, so c goes negative, and "
+            f"its stuck stiffness k + ΣA_slip = {stuck:.4g} N/m "
+            f"({np.sqrt(max(stuck, 0.0) / mass) / (2 * np.pi):.2f} Hz) is far above "
+            "the near-linear torsion's. The equation error of a passage rewards that trade; the "
+            "simulation from the force does not: on the estimation levels it simulates the "
+            + ("sensors worse than the passive anchored model (mean relative e_RMS "
+               f"{100 * sim:.2f} % against {100 * chosen['e_rms_estimation_mean']:.2f} %), "
+               "so the simulation half of the rule would refuse it too"
+               if sim is not None and sim > chosen["e_rms_estimation_mean"]
+               else "sensors no worse than the passive anchored model, so passivity alone refuses it")
+            + "; held out, its sensor-2 e_RMS is "
+            + " / ".join("unstable" if v[1] is None else f"{100 * v[1]:.1f}"
+                         for v in first["e_rms_relative_test"].values())
+            + " % against the anchored model's "
+            + " / ".join(f"{100 * v[1]:.1f}" for v in chosen["e_rms_relative_test"].values())
+            + " % (levels 2/4/6). The earlier report appended the "
             "anchored search after this free rung without a rule, so the ladder went from this "
             "model's held-out equation error to the anchored one's, which is higher at levels 4 "
             "and 6: the anchor is a constraint, and it raised the estimation levels' equation "
@@ -204,7 +222,8 @@ def _loop_text(payload: dict) -> str:
             "torsion mode alone, fit passage start and stop, contiguous blocks; it refits the "
             "terms on that level alone) and tries the catalog's effects on the residual, accepted "
             "only if the windowed simulation error falls too. " + ". ".join(rows) + ".\n\n"
-            "**What remains unexplained.** " + un["catalog"] + ". Also: sensor 1, at the shaker, "
+            "**What remains unexplained.** " + un["catalog"][0].upper() + un["catalog"][1:]
+            + _non_passive(un.get("best_non_passive")) + ". Also: sensor 1, at the shaker, "
             f"keeps {sensor1} e_RMS on levels 2/4/6 under every method: its response is dominated "
             "by the other modes, kept linear from the level-3 modal model although the level "
             "tracking shows every one of them softening and gaining damping with force; the "
@@ -214,3 +233,15 @@ def _loop_text(payload: dict) -> str:
             "apart); and the test levels' equation NMSE, "
             + " / ".join(f"{v:.3f}" for v in un["nmse_equation"].values()) + " %, is of the restoring "
             "force inside the band G of the passage only.")
+
+
+def _non_passive(best: dict | None) -> str:
+    """The effect that would lower the last rung's equation error, and why it is refused."""
+    if not best:
+        return ""
+    free = best["free"]
+    return (f". The effects that do lower it, the best being {best['step']} "
+            f"({free['nmse_estimation']:.4f} % estimation NMSE), do so only with "
+            f"{free['passive']}: friction standing in for viscous damping inside the passage, "
+            "the trade the passivity rule refuses; the loop the residual shows is not a "
+            "function of (p, v) and not one more Jenkins element of this Iwan model either")
