@@ -422,8 +422,11 @@ def climb(data: TorsionData, k0: float, max_rungs: int = 4, seed: int = DEFAULT_
         tried.sort(key=lambda item: item[0].nmse_estimation)
         chosen, judged = None, []
         for candidate, ident in tried:
-            if chosen is not None or candidate.equation is None:
+            if candidate.equation is None:
                 judged.append(candidate)
+                continue
+            if chosen is not None:
+                judged.append(replace(candidate, verdict="not judged: a better one was accepted"))
                 continue
             if candidate.nmse_estimation > (1 - MIN_GAIN) * rungs[-1].nmse_estimation:
                 judged.append(replace(candidate, verdict=(
