@@ -73,12 +73,12 @@ def _physics_text(payload: dict) -> str:
             f"/ {100 * p['damping_ratio']:.2f} %, sweep tracking {tracked[p['level']]['frequency_hz']:.3f}"
             f" Hz / {100 * tracked[p['level']]['damping_ratio']:.2f} %"
             for p in payload["diagnosis"]["physics"] if p["level"] in tracked]
-    return ("**What the coefficients mean.** Each term's describing function at the torsion's peak "
+    return ("**Against the level tracking.** Each term's describing function at the torsion's peak "
             "modal amplitude X in the test passage gives the equivalent linear mode (the JSON "
             "`diagnosis.physics` has each term's equivalent stiffness and damping): "
             + "; ".join(rows) + ". A `slip` term is a Jenkins element (a joint spring that sticks "
             "below its slip displacement and slides beyond it): it softens the mode and adds "
-            "damping as X grows past its slip displacement; the anchored search refuses a "
+            "damping as X grows past its slip displacement; the passive search refuses a "
             "negative one (no physical Jenkins reading). The sweep's tracking is not a "
             "steady-state quantity (the sweep crosses the resonance in less than one time "
             "constant), so the comparison is of trends.")
@@ -184,7 +184,7 @@ def _coefficient_text(rung: dict, mass: float, anchor: dict) -> str:
         d = float(term.split(",")[1].rstrip(")"))
         parts.append(f"{term}: a joint stiffness of {a:.4g} N/m that sticks below {1e3 * d:.3g} mm of "
                      f"modal displacement and then slides at a modal friction force A·d = {a * d:.3g} N")
-    return ("**What the coefficients mean.** "
+    return ("**Each coefficient.** "
             + "; ".join(parts)
             + f". Stuck, the torsion's stiffness is k + ΣA_slip = {stuck:.4g} N/m "
             f"({np.sqrt(stuck / mass) / (2 * np.pi):.3f} Hz, level {anchor['level']}'s "
