@@ -7,8 +7,12 @@ writes the files (atomically, so an interrupted run never leaves half a report).
 from __future__ import annotations
 
 import multiprocessing
+import resource
+import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+import matplotlib
 
 from nlrdm.io.write import write_json
 from nlrdm.linear.modal import ModalModel
@@ -24,9 +28,11 @@ ORDER = ("rig", "linear_stage", "identification", "calibration", "comparison", "
 def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
     """Run every study and write ``REPORT.md`` and ``results.json`` into ``out_dir``.
 
-    The comparison (the largest section, spread over the cores by its own workers) runs in a
-    separate process while the serial sections run in this one; the speed benchmark runs last,
-    alone, so that its timings are not taken on a machine busy with the comparison.
+    The comparison (the largest section, spread over the cores by its own workers) and the F-16
+    section (independent of the rest) each run in a separate process while the other sections
+    run in this one; the speed benchmark runs last, alone, so that its timings are not taken on a
+    machine busy with the comparison. ``results.json`` keeps each section's wall-clock and CPU
+    seconds under ``timings`` (CPU of a section's own workers included).
 
     Parameters
     ----------
@@ -42,19 +48,25 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    texts, results = {}, {}
-    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+    texts, results, timings = {}, {}, {}
+    started = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn")) as pool:
         compared = pool.submit(_comparison_section, out, quick)
+        real = pool.submit(_f16_section, out)
         for name, run in (("rig", lambda: rig_report.section(out)),
                           ("linear_stage", lambda: linear_stage.section(out, quick=quick)),
                           ("identification", lambda: identification.section(
                               out, quick=quick, wing_modal=ModalModel.load(out / "modal_model.json"))),
                           ("calibration", lambda: calibration.section(out, quick=quick)),
-                          ("diagnosis", lambda: (diagnosis.section(out, quick=quick), None)),
-                          ("f16", lambda: f16_report.section(out))):
-            texts[name], results[name] = run()
-        texts["comparison"], results["comparison"] = compared.result()
-    texts["bench"], results["bench"] = bench_section(quick=quick)
+                          ("diagnosis", lambda: (diagnosis.section(out, quick=quick), None))):
+            with _timed(timings, name):
+                texts[name], results[name] = run()
+        texts["f16"], results["f16"], timings["f16"] = real.result()
+        texts["comparison"], results["comparison"], timings["comparison"] = compared.result()
+    with _timed(timings, "bench"):
+        texts["bench"], results["bench"] = bench_section(quick=quick)
+    timings["total"] = {"wall_s": round(time.perf_counter() - started, 2),
+                        "cpu_s": round(_cpu_self() + _cpu_children(), 2)}
     numbers = {}
     for name in ORDER:
         if name == "comparison":
@@ -68,22 +80,62 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
               "are in `results.json`.", ""]
     text = "\n".join(header + [texts[name] for name in ORDER])
     _write_text(out / "REPORT.md", text + "\n")
+    numbers["timings"] = timings
     write_json(out / "results.json", numbers)
     return out / "REPORT.md"
 
 
-def _comparison_section(out: Path, quick: bool) -> tuple[str, dict]:
-    """The comparison section, its joblib workers stopped before it returns.
+class _timed:
+    """Wall and CPU seconds of one section run in this process, into ``timings[name]``."""
+
+    def __init__(self, timings: dict, name: str) -> None:
+        self.timings, self.name = timings, name
+
+    def __enter__(self) -> None:
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+
+    def __exit__(self, *exc) -> None:
+        self.timings[self.name] = {"wall_s": round(time.perf_counter() - self.wall, 2),
+                                   "cpu_s": round(time.process_time() - self.cpu, 2)}
+
+
+def _cpu_self() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _cpu_children() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _f16_section(out: Path) -> tuple[str, dict | None, dict]:
+    """The F-16 section in a worker process, and its timing."""
+    matplotlib.use("Agg")
+    timings = {}
+    with _timed(timings, "f16"):
+        text, results = f16_report.section(out)
+    return text, results, timings["f16"]
+
+
+def _comparison_section(out: Path, quick: bool) -> tuple[str, dict, dict]:
+    """The comparison section, its joblib workers stopped before it returns, and its timing
+    (CPU of this process and of its workers, counted once they have exited).
 
     Idle workers otherwise live on for joblib's idle timeout (300 s), and the process that ran
     the section waits for them before it can exit.
     """
     from joblib.externals.loky import get_reusable_executor
 
+    matplotlib.use("Agg")
+    wall, cpu, workers = time.perf_counter(), _cpu_self(), _cpu_children()
     try:
-        return comparison.section(out, quick=quick)
+        text, results = comparison.section(out, quick=quick)
     finally:
         get_reusable_executor().shutdown(wait=True)
+    timing = {"wall_s": round(time.perf_counter() - wall, 2),
+              "cpu_s": round(_cpu_self() - cpu + _cpu_children() - workers, 2)}
+    return text, results, timing
 
 
 def _write_text(path: Path, text: str) -> None:
