@@ -44,6 +44,8 @@ from study.harness import (
 
 DEFAULT_SEEDS = 10
 QUICK_SEEDS = 2
+_WARM: list[bool] = []
+"""Non-empty once this process has evaluated a dataset itself (its compiled kernels cached)."""
 
 
 @dataclass(frozen=True)
@@ -265,9 +267,15 @@ def _completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...], jobs: int
         for index, spec in enumerate(specs):
             yield _indexed(index, spec, methods, variants)
         return
+    # the first dataset of this process here: it compiles the numba kernels into their on-disk
+    # cache once, which the workers then load (each would otherwise compile them itself)
+    first = 0 if _WARM else 1
+    if not _WARM:
+        yield _indexed(0, specs[0], methods, variants)
+        _WARM.append(True)
     parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
     yield from parallel(delayed(_indexed)(i, spec, methods, variants)
-                        for i, spec in enumerate(specs))
+                        for i, spec in enumerate(specs) if i >= first)
 
 
 def _dask_completed(specs: Sequence[DatasetSpec], methods: tuple[str, ...], address: str,
