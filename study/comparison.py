@@ -34,7 +34,7 @@ from study.harness import (
     comparison_specs,
     is_default_variant,
 )
-from study.sweep import SWEEPS, SweepRow, evaluate_specs, plot_sweep, run_sweeps
+from study.sweep import SWEEPS, SweepRow, evaluate_specs, plot_sweep, run_sweeps, sweep_specs
 
 SWEEP_METHODS = tuple(m for m in METHOD_NAMES if m != "pysindy_model")
 NOISE = 0.01
@@ -99,6 +99,12 @@ def run(plan: Plan, jobs: int = -1, progress: bool = False
     every = [row for spec in specs for row in done[spec]]
     rows = [row for row in every if is_default_variant(row)]
     variant_rows = [row for row in every if not is_default_variant(row)]
+    # every sweep's new datasets in one parallel run (no idle core at the end of each sweep)
+    todo = [spec for name, rig, mode in plan.sweeps
+            for _, _, spec in sweep_specs(DatasetSpec(rig=rig, mode=mode, noise=NOISE), (name,),
+                                          plan.sweep_seeds, plan.quick) if spec not in done]
+    done = {**done, **evaluate_specs(list(dict.fromkeys(todo)), SWEEP_METHODS, jobs=jobs,
+                                     progress=progress)}
     sweep_rows = {}
     for name, rig, mode in plan.sweeps:
         base = DatasetSpec(rig=rig, mode=mode, noise=NOISE)
