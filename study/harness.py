@@ -288,19 +288,26 @@ def _rig(name: str):
     return replica_rig() if name == "replica" else wing_rig()
 
 
-@lru_cache(maxsize=8)
 def _clean_burst(rig: str, mode: int, level: float, pattern: str, decay: float):
-    """Noise-free burst, cached: seeds of one setting share the (deterministic) simulation."""
+    """Noise-free burst and the samples kept of it (``decay`` time constants after the burst)."""
     model = _rig(rig)
     modes = model.modes(5)
-    exact = true_pattern(model, mode)
-    patterns = {"mmif": exact, "single": np.array([1.0, 0.0]),
-                "wrong": np.array([1.0, -exact[1]])}
-    burst = appropriated_burst(model, mode, level=level * DEFAULT_LEVELS[rig][mode],
-                               pattern=patterns[pattern])
+    burst = _simulated_burst(rig, mode, level, pattern)
     tau = 1.0 / (modes.zeta[mode - 1] * 2.0 * np.pi * modes.freq_hz[mode - 1])
     n = min(burst.record.t.size, int(round((burst.t3 + decay * tau) * model.fs)) + 1)
     return burst, n
+
+
+@lru_cache(maxsize=8)
+def _simulated_burst(rig: str, mode: int, level: float, pattern: str):
+    """Noise-free burst, cached: the seeds and record lengths of one setting share the
+    (deterministic) simulation."""
+    model = _rig(rig)
+    exact = true_pattern(model, mode)
+    patterns = {"mmif": exact, "single": np.array([1.0, 0.0]),
+                "wrong": np.array([1.0, -exact[1]])}
+    return appropriated_burst(model, mode, level=level * DEFAULT_LEVELS[rig][mode],
+                              pattern=patterns[pattern])
 
 
 def make_dataset(spec: DatasetSpec) -> Dataset:
