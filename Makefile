@@ -1,4 +1,5 @@
-# The two commands of the README. Each sets itself up: a .venv with the package and its test extras.
+# The two commands of the README. Each sets itself up: a .venv with the package and its test extras
+# (the venv's own pip installs it: no pip upgrade, which asks the index on every fresh clone).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -8,7 +9,6 @@ STAMP := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[test]"
 	touch $(STAMP)
 
