@@ -13,6 +13,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import matplotlib
+from threadpoolctl import threadpool_limits
 
 from nlrdm.io.write import write_json
 from nlrdm.linear.modal import ModalModel
@@ -50,7 +51,11 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     texts, results, timings = {}, {}, {}
     started = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn")) as pool:
+    # one BLAS thread in every process of the parallel phase: the cores are already taken by the
+    # processes, and idle BLAS threads waiting for work burn CPU (several times the section's own
+    # time on a busy machine); the benchmark keeps its own settings
+    with (threadpool_limits(limits=1),
+          ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn")) as pool):
         compared = pool.submit(_comparison_section, out, quick)
         real = pool.submit(_f16_section, out)
         for name, run in (("rig", lambda: rig_report.section(out)),
@@ -113,7 +118,7 @@ def _f16_section(out: Path) -> tuple[str, dict | None, dict]:
     """The F-16 section in a worker process, and its timing."""
     matplotlib.use("Agg")
     timings = {}
-    with _timed(timings, "f16"):
+    with threadpool_limits(limits=1), _timed(timings, "f16"):
         text, results = f16_report.section(out)
     return text, results, timings["f16"]
 
