@@ -91,6 +91,30 @@ def flat_codes(code: TermCode, coeffs: np.ndarray) -> tuple[list[np.ndarray], np
     return flat, factor_offset.astype(np.int64), term_offset.astype(np.int64)
 
 
+@njit(cache=True, inline="always")
+def _stage_state(s, h, p, v, k0, k1, k2):  # pragma: no cover - compiled
+    """State (p, v) at RK4 stage ``s`` of a step of length ``h`` from (p, v), given the
+    accelerations ``k0, k1, k2`` of the earlier stages: the one stage formula of every kernel."""
+    if s == 0:
+        return p, v
+    if s == 1:
+        return p + 0.5 * h * v, v + 0.5 * h * k0
+    if s == 2:
+        return p + 0.5 * h * v + 0.25 * h * h * k0, v + 0.5 * h * k1
+    return p + h * v + 0.5 * h * h * k1, v + h * k2
+
+
+@njit(cache=True, inline="always")
+def _step_end(h, p, v, k0, k1, k2, k3):  # pragma: no cover - compiled
+    """State (p, v) at the end of an RK4 step from (p, v), given its four stage accelerations."""
+    return (p + h * v + h * h / 6.0 * (k0 + k1 + k2),
+            v + h / 6.0 * (k0 + 2.0 * k1 + 2.0 * k2 + k3))
+
+
+STAGE_TIMES = (0.0, 0.5, 0.5, 1.0)
+"""Where in its step each RK4 stage samples the interpolated force and inputs."""
+
+
 @njit(cache=True)
 def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, substeps, p0,
                v0, bound, p_out, v_out, a_out):  # pragma: no cover - compiled
@@ -111,18 +135,9 @@ def _modal_rk4(mass, c, k, kind, state, power, param, start, coeffs, force, dt, 
         m1 = min(n + 1, n_out - 1)
         for j in range(1 if last_sample else substeps):
             for s in range(1 if last_sample else 4):
-                w = (j + (0.0, 0.5, 0.5, 1.0)[s]) / substeps
+                w = (j + STAGE_TIMES[s]) / substeps
                 for i in range(n_modes):
-                    if s == 0:
-                        ps[i], vs[i] = p[i], v[i]
-                    elif s == 1:
-                        ps[i], vs[i] = p[i] + 0.5 * h * v[i], v[i] + 0.5 * h * ka[0, i]
-                    elif s == 2:
-                        ps[i] = p[i] + 0.5 * h * v[i] + 0.25 * h * h * ka[0, i]
-                        vs[i] = v[i] + 0.5 * h * ka[1, i]
-                    else:
-                        ps[i] = p[i] + h * v[i] + 0.5 * h * h * ka[1, i]
-                        vs[i] = v[i] + h * ka[2, i]
+                    ps[i], vs[i] = _stage_state(s, h, p[i], v[i], ka[0, i], ka[1, i], ka[2, i])
                 term_values(kind, state, power, param, start, ps, vs, theta, anchor)
                 for i in range(n_modes):
                     restoring = 0.0
@@ -169,14 +184,8 @@ def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force
         last_sample = n == n_out - 1
         for j in range(1 if last_sample else substeps):
             for s in range(1 if last_sample else 4):
-                if s == 0:
-                    w, ps, vs = j / substeps, p, v
-                elif s == 1:
-                    w, ps, vs = (j + 0.5) / substeps, p + 0.5 * h * v, v + 0.5 * h * ka[0]
-                elif s == 2:
-                    ps, vs = p + 0.5 * h * v + 0.25 * h * h * ka[0], v + 0.5 * h * ka[1]
-                else:
-                    w, ps, vs = (j + 1.0) / substeps, p + h * v + 0.5 * h * h * ka[1], v + h * ka[2]
+                w = (j + STAGE_TIMES[s]) / substeps
+                ps, vs = _stage_state(s, h, p, v, ka[0], ka[1], ka[2])
                 m1 = min(n + 1, n_out - 1)
                 for i in range(n_modes):
                     pf[i] = (1.0 - w) * p_in[n, i] + w * p_in[m1, i]
@@ -192,8 +201,7 @@ def _equation_rk4(mass, c, k, kind, state, power, param, start, coeffs, r, force
                 p_out[n], v_out[n], a_out[n] = p, v, ka[0]
             if last_sample:
                 break
-            p = p + h * v + h * h / 6.0 * (ka[0] + ka[1] + ka[2])
-            v = v + h / 6.0 * (ka[0] + 2.0 * ka[1] + 2.0 * ka[2] + ka[3])
+            p, v = _step_end(h, p, v, ka[0], ka[1], ka[2], ka[3])
             if slipping:
                 pf[r] = p  # the other modes are at the step's end since the last stage
                 commit_slip(kind, state, param, pf, anchor)
@@ -301,16 +309,7 @@ def _separable_batch(mass, c, k, p_power, v_power, inputs, force_points, dense, 
             for j in range(1 if last_sample else substeps):
                 for s in range(1 if last_sample else 4):
                     for g in range(GROUP):
-                        if s == 0:
-                            ps[g], vs[g] = p[g], v[g]
-                        elif s == 1:
-                            ps[g], vs[g] = p[g] + 0.5 * h * v[g], v[g] + 0.5 * h * ka[0, g]
-                        elif s == 2:
-                            ps[g] = p[g] + 0.5 * h * v[g] + 0.25 * h * h * ka[0, g]
-                            vs[g] = v[g] + 0.5 * h * ka[1, g]
-                        else:
-                            ps[g] = p[g] + h * v[g] + 0.5 * h * h * ka[1, g]
-                            vs[g] = v[g] + h * ka[2, g]
+                        ps[g], vs[g] = _stage_state(s, h, p[g], v[g], ka[0, g], ka[1, g], ka[2, g])
                     q = width * n + 2 * j + (0, 1, 1, 2)[s]
                     for a in range(1, max_p + 1):
                         for g in range(GROUP):
@@ -334,8 +333,7 @@ def _separable_batch(mass, c, k, p_power, v_power, inputs, force_points, dense, 
                 if last_sample:
                     break
                 for g in range(GROUP):
-                    p[g] = p[g] + h * v[g] + h * h / 6.0 * (ka[0, g] + ka[1, g] + ka[2, g])
-                    v[g] = v[g] + h / 6.0 * (ka[0, g] + 2.0 * ka[1, g] + 2.0 * ka[2, g] + ka[3, g])
+                    p[g], v[g] = _step_end(h, p[g], v[g], ka[0, g], ka[1, g], ka[2, g], ka[3, g])
                 for g in range(size):
                     if alive[g] and not (abs(p[g]) <= bound and abs(v[g]) <= bound):
                         alive[g] = False
