@@ -41,7 +41,6 @@ import argparse
 import json
 from collections.abc import Sequence
 from dataclasses import replace
-from functools import lru_cache
 
 import numpy as np
 
@@ -51,12 +50,11 @@ from nlrdm.model.equation import ModalEquation
 from nlrdm.nonlinear.identify import shooting_data
 from nlrdm.nonlinear.selection.by_simulation import ShootingData
 from nlrdm.nonlinear.states import modal_states
-from nlrdm.nonlinear.transform import band_limit, to_modal
+from nlrdm.nonlinear.transform import band_limit
 from nlrdm.simulation.models import simulate_mode
 from study.harness import (
     NONLINEAR_MODES,
     RIGS,
-    Dataset,
     DatasetSpec,
     Prepared,
     _clean_burst,
@@ -66,8 +64,7 @@ from study.harness import (
     noise_only_windows,
     prepare,
 )
-from study.rigs.burst import DEFAULT_LEVELS, KINDS, appropriated_burst, default_kind, true_pattern
-from study.rigs.wing import noisy_record
+from study.rigs.burst import KINDS, default_kind
 from study.rigs.wing_fe import N_RIGID
 
 LEVELS = (0.2, 1.0, 3.0, 10.0)
@@ -85,7 +82,7 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None) -> dict:
     label = {"dataset": spec.name, "rig": spec.rig, "mode": spec.mode, "kind": kind,
              "level": spec.level}
     try:
-        prepared = prepare(burst_dataset(spec, kind))
+        prepared = prepare(make_dataset(spec, kind))
     except NlrdmError as error:
         return {**label, "windows": 0, "error": str(error)}
     dataset, states = prepared.dataset, prepared.states
@@ -115,7 +112,7 @@ def physical_truth(spec: DatasetSpec, kind: str, prepared: Prepared,
     ``steps``, the steps between (:data:`DECOMPOSITION`) as well.
     """
     rig = _rig("wing")
-    burst, n = _physical_burst(spec, kind)
+    burst, n = _clean_burst(spec.rig, spec.mode, spec.level, spec.pattern, spec.decay, kind)
     force = burst.record.force[:n]
     response = rig.response(force)
     modes = rig.all_modes()
@@ -185,50 +182,11 @@ DECOMPOSITION = (
 
 def decomposition(spec: DatasetSpec, kind: str) -> dict[str, float | None]:
     """A wing record's truth scored step by step from the ideal chain to the real one."""
-    prepared = prepare(burst_dataset(spec, kind))
+    prepared = prepare(make_dataset(spec, kind))
     data = shooting_data(prepared.dataset.record, prepared.states, prepared.problem)
     row = calibration_row(spec, kind)
     return {**{key: row[key] for key in ("truth_windows", "truth_windows_clean", "noise_windows")},
             **physical_truth(spec, kind, prepared, data, steps=True)}
-
-
-@lru_cache(maxsize=2)
-def _kind_burst(rig: str, mode: int, level: float, kind: str, decay: float):
-    """Noise-free burst of ``kind`` (not the mode's default) and the samples kept, cached."""
-    model = _rig(rig)
-    modes = model.modes(5)
-    burst = appropriated_burst(model, mode, level=level * DEFAULT_LEVELS[rig][mode],
-                               pattern=true_pattern(model, mode), kind=kind)
-    tau = 1.0 / (modes.zeta[mode - 1] * 2.0 * np.pi * modes.freq_hz[mode - 1])
-    return burst, min(burst.record.t.size, int(round((burst.t3 + decay * tau) * model.fs)) + 1)
-
-
-def _physical_burst(spec: DatasetSpec, kind: str):
-    if kind == default_kind(spec.mode):
-        return _clean_burst(spec.rig, spec.mode, spec.level, spec.pattern, spec.decay)
-    return _kind_burst(spec.rig, spec.mode, spec.level, kind, spec.decay)
-
-
-def burst_dataset(spec: DatasetSpec, kind: str) -> Dataset:
-    """The dataset of ``spec`` driven by a ``kind`` burst (the harness' own for the default kind).
-
-    The same steps as :func:`study.harness.make_dataset`: noise-free burst, seeded channel noise,
-    modal transform with the rig's linear modes.
-    """
-    if kind == default_kind(spec.mode):
-        return make_dataset(spec)
-    model = _rig(spec.rig)
-    modes = model.modes(5)
-    burst, n = _kind_burst(spec.rig, spec.mode, spec.level, kind, spec.decay)
-    record = burst.record
-    records = [noisy_record(record.force[:n], record.accel[:n], record.shaker_sensor, model.fs,
-                            noise, spec.seed) for noise in (spec.noise, 0.0)]
-    modal = [to_modal(r, modes.shapes, modes.shapes_at_shakers, modes.modal_mass, spec.mode)
-             for r in records]
-    truth = model.modal_truth(NONLINEAR_MODES)[spec.mode - 1]
-    return Dataset(spec=spec, record=modal[0], clean=modal[1], t1=burst.t1,
-                   truth={n: a for n, a in truth.terms.items() if a != 0.0},
-                   truth_linear={"c": truth.c, "k": truth.k})
 
 
 def clean_data(prepared: Prepared, data: ShootingData) -> ShootingData:

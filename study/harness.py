@@ -73,7 +73,7 @@ from nlrdm.nonlinear.transform import band_limit, to_modal
 from nlrdm.records import ModalRecord
 from nlrdm.simulation.shooting import WindowedError
 from study.rigs import NONLINEAR_MODES
-from study.rigs.burst import DEFAULT_LEVELS, appropriated_burst, true_pattern
+from study.rigs.burst import DEFAULT_LEVELS, appropriated_burst, default_kind, true_pattern
 from study.rigs.replica import replica_rig
 from study.rigs.wing import noisy_record, wing_rig
 
@@ -288,18 +288,20 @@ def _rig(name: str):
     return replica_rig() if name == "replica" else wing_rig()
 
 
-def _clean_burst(rig: str, mode: int, level: float, pattern: str, decay: float):
-    """Noise-free burst and the samples kept of it (``decay`` time constants after the burst)."""
+def _clean_burst(rig: str, mode: int, level: float, pattern: str, decay: float,
+                 kind: str | None = None):
+    """Noise-free burst and the samples kept of it (``decay`` time constants after the burst);
+    ``kind`` is the burst (:data:`study.rigs.burst.KINDS`; the mode's default if None)."""
     model = _rig(rig)
     modes = model.modes(5)
-    burst = _simulated_burst(rig, mode, level, pattern)
+    burst = _simulated_burst(rig, mode, level, pattern, kind or default_kind(mode))
     tau = 1.0 / (modes.zeta[mode - 1] * 2.0 * np.pi * modes.freq_hz[mode - 1])
     n = min(burst.record.t.size, int(round((burst.t3 + decay * tau) * model.fs)) + 1)
     return burst, n
 
 
 @lru_cache(maxsize=8)
-def _simulated_burst(rig: str, mode: int, level: float, pattern: str):
+def _simulated_burst(rig: str, mode: int, level: float, pattern: str, kind: str):
     """Noise-free burst, cached: the seeds and record lengths of one setting share the
     (deterministic) simulation."""
     model = _rig(rig)
@@ -307,12 +309,15 @@ def _simulated_burst(rig: str, mode: int, level: float, pattern: str):
     patterns = {"mmif": exact, "single": np.array([1.0, 0.0]),
                 "wrong": np.array([1.0, -exact[1]])}
     return appropriated_burst(model, mode, level=level * DEFAULT_LEVELS[rig][mode],
-                              pattern=patterns[pattern])
+                              pattern=patterns[pattern], kind=kind)
 
 
-def make_dataset(spec: DatasetSpec) -> Dataset:
-    """Simulate (or reuse) the noise-free burst, add seeded noise, transform to modal space."""
-    burst, n = _clean_burst(spec.rig, spec.mode, spec.level, spec.pattern, spec.decay)
+def make_dataset(spec: DatasetSpec, kind: str | None = None) -> Dataset:
+    """Simulate (or reuse) the noise-free burst, add seeded noise, transform to modal space.
+
+    ``kind`` is the burst (``"chirp"``: Eq. 13, ``"sine"``: Eq. 8; the mode's default if None).
+    """
+    burst, n = _clean_burst(spec.rig, spec.mode, spec.level, spec.pattern, spec.decay, kind)
     model = _rig(spec.rig)
     modes = model.modes(5)
     record = burst.record
