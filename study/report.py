@@ -9,13 +9,15 @@ from __future__ import annotations
 import multiprocessing
 import resource
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 import matplotlib
 from threadpoolctl import threadpool_limits
 
-from nlrdm.io.write import write_json
+from nlrdm.io.write import write_json, write_text
 from nlrdm.linear.modal import ModalModel
 from study import calibration, comparison, diagnosis, identification, linear_stage, rig_report
 from study.bench import bench_section
@@ -84,24 +86,19 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
               f"(`make report`); same seeds, same numbers. Figures sit beside this file; the numbers "
               "are in `results.json`.", ""]
     text = "\n".join(header + [texts[name] for name in ORDER])
-    _write_text(out / "REPORT.md", text + "\n")
+    write_text(out / "REPORT.md", text + "\n")
     numbers["timings"] = timings
     write_json(out / "results.json", numbers)
     return out / "REPORT.md"
 
 
-class _timed:
+@contextmanager
+def _timed(timings: dict, name: str) -> Iterator[None]:
     """Wall and CPU seconds of one section run in this process, into ``timings[name]``."""
-
-    def __init__(self, timings: dict, name: str) -> None:
-        self.timings, self.name = timings, name
-
-    def __enter__(self) -> None:
-        self.wall, self.cpu = time.perf_counter(), time.process_time()
-
-    def __exit__(self, *exc) -> None:
-        self.timings[self.name] = {"wall_s": round(time.perf_counter() - self.wall, 2),
-                                   "cpu_s": round(time.process_time() - self.cpu, 2)}
+    wall, cpu = time.perf_counter(), time.process_time()
+    yield
+    timings[name] = {"wall_s": round(time.perf_counter() - wall, 2),
+                     "cpu_s": round(time.process_time() - cpu, 2)}
 
 
 def _cpu_self() -> float:
@@ -142,8 +139,3 @@ def _comparison_section(out: Path, quick: bool) -> tuple[str, dict, dict]:
               "cpu_s": round(_cpu_self() - cpu + _cpu_children() - workers, 2)}
     return text, results, timing
 
-
-def _write_text(path: Path, text: str) -> None:
-    temporary = path.with_suffix(path.suffix + ".tmp")
-    temporary.write_text(text)
-    temporary.replace(path)

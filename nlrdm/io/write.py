@@ -222,7 +222,11 @@ def write_json(path: PathLike, obj: Any, *, inputs: Iterable[PathLike] = ()) -> 
     NlrdmError
         If `obj` holds NaN or infinity; nothing is written then.
     """
-    text = json_text(obj, str(path)) + "\n"
+    write_text(path, json_text(obj, str(path)) + "\n", inputs=inputs)
+
+
+def write_text(path: PathLike, text: str, *, inputs: Iterable[PathLike] = ()) -> None:
+    """Write `text` (UTF-8) atomically: the file is whole or untouched."""
     with _atomic(path, inputs) as temporary:
         temporary.write_text(text, encoding="utf-8")
 
@@ -264,10 +268,8 @@ def write_modal(path: PathLike, record: ModalRecord, *, inputs: Iterable[PathLik
     if kind == "npz":
         write_npz(path, inputs=inputs, mass=record.mass, mode=np.int64(record.mode), **arrays)
     elif kind == "csv":
-        text = format_csv(arrays, {"mass": record.mass, "mode": record.mode},
-                                  "nlrdm modal record")
-        with _atomic(path, inputs) as temporary:
-            temporary.write_text(text, encoding="utf-8")
+        write_text(path, format_csv(arrays, {"mass": record.mass, "mode": record.mode},
+                                    "nlrdm modal record"), inputs=inputs)
     else:
         raise OptionError(f"{path}: UFF files hold physical records only")
 
