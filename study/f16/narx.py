@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -81,8 +81,7 @@ class NarxSettings:
 
     def linear(self) -> NarxSettings:
         """The same settings with degree 1: the linear ARX reference."""
-        return NarxSettings(1, self.ylag, self.xlag, self.max_terms, self.info_criteria,
-                            self.decimation)
+        return replace(self, degree=1)
 
 
 def prepare(record: PhysicalRecord, settings: NarxSettings) -> PhysicalRecord:
