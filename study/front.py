@@ -29,7 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from nlrdm.nonlinear.selection.by_simulation import SIMULATION_TOLERANCE
-from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE
+from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE, tolerance_threshold
 
 RESOLUTION = 0.1
 """Resolution of the windowed simulation error, in units of the record's noise-only windowed NMSE.
@@ -73,9 +73,8 @@ def _windowed(row) -> float:
 
 def threshold(front: Sequence[dict], rule: str = "equation") -> float:
     """The rule's acceptance threshold on the front: ``best * (1 + relative) + absolute``."""
-    key, (relative, absolute) = RULE_SCORE[rule]
-    best = min(_value(f[key]) for f in front)
-    return best * (1.0 + relative) + absolute
+    key, tolerance = RULE_SCORE[rule]
+    return tolerance_threshold(min(_value(f[key]) for f in front), tolerance)
 
 
 def classify(winner: dict, chosen: dict, at_size: dict | None, limit: float, rule: str = "equation"

@@ -64,6 +64,13 @@ class SizeBest:
         """JSON form, one row of ``best_per_size``: ``size``, ``terms``, ``nmse``."""
         return {"size": self.size, "terms": list(self.terms), "nmse": self.nmse}
 
+
+def tolerance_threshold(best: float, tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> float:
+    """The tolerance rule's acceptance limit ``best * (1 + relative) + absolute`` (NMSE %)."""
+    relative, absolute = tolerance
+    return best * (1.0 + relative) + absolute
+
+
 def choose_size(nmse_per_size: np.ndarray, rule: str = "tolerance",
                 tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> int:
     """Pick the model size from the best validation NMSE of each size.
@@ -84,8 +91,7 @@ def choose_size(nmse_per_size: np.ndarray, rule: str = "tolerance",
     best = float(np.min(nmse_per_size))
     if rule == "minimum":
         return int(np.argmin(nmse_per_size))
-    relative, absolute = tolerance
-    return int(np.flatnonzero(nmse_per_size <= best * (1.0 + relative) + absolute)[0])
+    return int(np.flatnonzero(nmse_per_size <= tolerance_threshold(best, tolerance))[0])
 
 
 def choose_model(best_per_size: tuple[SizeBest, ...], rule: str = "tolerance",
