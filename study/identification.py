@@ -311,7 +311,8 @@ def damping_mode1(run: RigIdentification, cubic: RigIdentification, rig: WingRig
                   ) -> tuple[list[str], dict]:
     """The report's subsection on the wing's mode-1 damping, and its numbers.
 
-    On the section's own mode-1 record, states and split (nothing is simulated again): ``c``
+    On the section's own mode-1 record, states and split (one noise-free re-run of the burst
+    gives the exact modal coordinates, :func:`_exact_modal_record`): ``c``
     refitted with the identified terms on the forced part and on the free decay, without the
     cross-coupling, with the truth's structure (and parts of it), with the truth's coefficients
     fixed; what the transform makes of the linear rig's response; and the full identification

@@ -132,13 +132,17 @@ def diagnosis_figures(report: DiagnosisReport, folder: Path, prefix: str = "") -
 
 
 def ladder_figure(rungs: Sequence[Rung], path: Path) -> Path:
-    """Validation NMSE (equation and simulation) at each rung of the ladder."""
+    """Validation NMSE at each rung of the ladder: the equation error, the windowed simulation
+    error (the calibrated one, each window from the measured state) and the whole-record
+    simulation from rest (the paper's)."""
     labels = ["start"] + [f"+ {r.effects[-1]}" for r in rungs[1:]]
     x = np.arange(len(rungs))
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
     ax.plot(x, [r.nmse_equation for r in rungs], "o-", label="equation error")
-    simulation = [np.nan if r.nmse_simulation is None else r.nmse_simulation for r in rungs]
-    ax.plot(x, simulation, "s--", label="simulation error")
+    for key, style, label in (("nmse_simulation_windows", "s-", "simulation error, windows"),
+                              ("nmse_simulation", "^--", "simulation error, whole record")):
+        values = [getattr(r, key) for r in rungs]
+        ax.plot(x, [np.nan if v is None else v for v in values], style, label=label)
     ax.set_xticks(x, labels)
     ax.set_yscale("log")
     ax.set_ylabel("validation NMSE (%)")
