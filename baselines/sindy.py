@@ -21,6 +21,7 @@ from time import perf_counter
 
 import numpy as np
 import pysindy as ps
+from sklearn import config_context
 from sklearn.base import clone
 from sklearn.exceptions import ConvergenceWarning
 
@@ -35,7 +36,13 @@ RULES = ("validation", "threshold")
 SSR_RULES = ("validation", "inflection")
 DIFFERENTIATION = ("finite", "smoothed")
 
+_UNCHECKED = config_context(assume_finite=True, skip_parameter_validation=True)
+"""scikit-learn's input and parameter checks off around pysindy's fits: the arrays come from a
+regression problem of finite records, the parameters are ours, and on the compressed problems
+(a few dozen rows) the checks cost as much as the fits. The results are identical."""
 
+
+@_UNCHECKED
 def select_sindy(problem: RegressionProblem, rule: str = "validation", threshold: float = 0.02,
                  alpha: float = 0.0, n_thresholds: int = 30,
                  tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> Selection:
@@ -81,6 +88,7 @@ def select_sindy(problem: RegressionProblem, rule: str = "validation", threshold
                                n_thresholds, tolerance, {"optimizer": "STLSQ", "alpha": alpha})
 
 
+@_UNCHECKED
 def select_sindy_sr3(problem: RegressionProblem, rule: str = "validation", threshold: float = 0.02,
                      nu: float = 1.0, n_thresholds: int = 30, max_iter: int = 1000,
                      tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> Selection:
@@ -176,6 +184,7 @@ def _thresholded_support(residual: Residualised, optimizer, parameter: str,
     return _support(fitted.coef_), converged
 
 
+@_UNCHECKED
 def select_sindy_ssr(problem: RegressionProblem, rule: str = "validation", alpha: float = 0.0,
                      tolerance: tuple[float, float] = DEFAULT_TOLERANCE) -> Selection:
     """SINDy with stepwise sparse regression (pysindy ``SSR``) on the training half.
@@ -231,6 +240,7 @@ def _support(coef: np.ndarray) -> tuple[int, ...]:
     return tuple(int(j) for j in np.flatnonzero(np.ravel(coef) != 0.0))
 
 
+@_UNCHECKED
 def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.ndarray,
                       mass: float, mode: int, problem: RegressionProblem,
                       threshold: float | None = None, degree: int = 3,

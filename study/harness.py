@@ -422,19 +422,38 @@ def problem_hash(problem: RegressionProblem) -> str:
 # --- scoring ----------------------------------------------------------------------------------
 
 
+def whole_record_nmse(prepared: Prepared, selection: Selection, memo: dict | None = None
+                      ) -> float | None:
+    """Whole-record simulation NMSE (%) of a model on the validation rows (``None``: diverged).
+
+    ``memo`` (one per problem) keeps the scores of the equations already integrated: methods
+    often choose the same model, and the exhaustive front holds most of their choices.
+    """
+    key = (selection.forced["c"], selection.forced["k"],
+           tuple(sorted((name, selection.coefficients[name]) for name in selection.terms)))
+    if memo is None or key not in memo:
+        scores = simulation_scores(prepared.dataset.record, prepared.states, prepared.problem,
+                                   selection)[1]
+        if memo is None:
+            return scores["nmse_simulation"]
+        memo[key] = scores["nmse_simulation"]
+    return memo[key]
+
+
 def score_selection(prepared: Prepared, selection: Selection, method: str, digest: str,
                     seconds: float, windowed: float | None = None, rule: str = "equation",
-                    front: tuple = ()) -> Score:
+                    front: tuple = (), memo: dict | None = None) -> Score:
     """Score a method's model on the prepared dataset by the module's rules (same for all).
 
     ``windowed`` is the model's windowed simulation NMSE (``None``: diverged or not computed),
-    ``rule`` the score it was chosen by, ``front`` the exhaustive search's scored front.
+    ``rule`` the score it was chosen by, ``front`` the exhaustive search's scored front,
+    ``memo`` the problem's whole-record scores so far (:func:`whole_record_nmse`).
     """
     problem = prepared.problem
     columns = selection.columns(problem)
     coefficients = np.array([selection.forced[n] for n in problem.forced_names]
                             + [selection.coefficients[problem.names[j]] for j in columns])
-    _, simulation = simulation_scores(prepared.dataset.record, prepared.states, problem, selection)
+    whole = whole_record_nmse(prepared, selection, memo)
     precision, recall, relevant, outside = _recovery(prepared, selection.terms)
     errors = _coefficient_errors(prepared, selection)
     direct = [e for name, e in errors.items() if name not in ("c", "k")]
@@ -442,8 +461,7 @@ def score_selection(prepared: Prepared, selection: Selection, method: str, diges
         dataset=prepared.dataset.spec.name, method=method, problem_hash=digest,
         terms=tuple(selection.terms), coefficients=dict(selection.coefficients),
         forced=dict(selection.forced), nmse_equation=problem.score(columns, coefficients),
-        nmse_simulation=simulation["nmse_simulation"],
-        stable=simulation["nmse_simulation"] is not None,
+        nmse_simulation=whole, stable=whole is not None,
         precision=precision, recall=recall, coef_errors=errors,
         coef_error_direct=max(direct) if direct else None,
         coef_error_linear=max(errors["c"], errors["k"]), relevant=relevant,
@@ -601,19 +619,19 @@ def _simulation_selection(prepared: Prepared, selection: Selection, path: PathMo
                                        selection.seconds, details)
 
 
-def scored_front(prepared: Prepared, selection: Selection, path: PathModels) -> tuple[dict, ...]:
-    """The exhaustive front with each model's equation, windowed and whole-record simulation NMSE."""
+def scored_front(prepared: Prepared, selection: Selection, path: PathModels,
+                 memo: dict | None = None) -> tuple[dict, ...]:
+    """The exhaustive front with each model's equation, windowed and whole-record simulation NMSE
+    (``memo``: :func:`whole_record_nmse`)."""
     problem = prepared.problem
     rows = []
     for i, (columns, coefficients) in enumerate(path.models):
         if coefficients is None:
             continue
         model = Selection.from_coefficients(problem, "exhaustive", columns, coefficients, 0.0)
-        whole = simulation_scores(prepared.dataset.record, prepared.states, problem,
-                                  model)[1]["nmse_simulation"]
         rows.append({"size": len(columns), "terms": list(model.terms),
                      "nmse_equation": model.nmse_valid, "nmse_simulation_windowed": path.windowed(i),
-                     "nmse_simulation": whole})
+                     "nmse_simulation": whole_record_nmse(prepared, model, memo)})
     return tuple(rows)
 
 
@@ -692,7 +710,7 @@ def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
                           f"{', '.join(SELECTS)}")
     digest = problem_hash(prepared.problem)
     scores = {rule: [] for rule in rules}
-    cache = _WindowedCache()
+    cache, memo = _WindowedCache(), {}
     for method in methods:
         start = perf_counter()
         try:
@@ -713,11 +731,11 @@ def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
         path_seconds = perf_counter() - start - seconds - (cache.seconds - before)
         if path is not None and full and "path_coefficients" not in selection.details:
             path_seconds += cache.seconds / max(len(cache.scores), 1) * len(path.models)
-        front = (scored_front(prepared, selection, path)
+        front = (scored_front(prepared, selection, path, memo)
                  if method == "exhaustive" and path is not None and full else ())
         equation = score_selection(prepared, selection, method, digest, seconds,
                                    path.windowed(path.equation_choice) if path else None,
-                                   "equation", front)
+                                   "equation", front, memo)
         scored = path_rows(prepared, path) if path is not None and full else ()
         equation = replace(equation, path=scored)
         if "equation" in rules:
@@ -732,7 +750,7 @@ def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
                 scores["simulation"].append(replace(score_selection(
                     prepared, _simulation_selection(prepared, selection, path), method, digest,
                     seconds + path_seconds, path.windowed(path.simulation_choice), "simulation",
-                    front), path=scored))
+                    front, memo), path=scored))
     return [score for rule in rules for score in scores[rule]]
 
 

@@ -15,9 +15,11 @@ SIMULATION_KEYS = {"method", "models", "steps", "seconds", "error"}
 
 @pytest.fixture(scope="module")
 def small_simulation_rows():
-    """``bench_simulation(quick=True)`` on a 512-sample equation and a 2,048-sample batch."""
+    """``bench_simulation(quick=True)`` on a 512-sample equation, a 1,024-sample reference check
+    and a 2,048-sample batch."""
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(simulation, "SIM_QUICK_SAMPLES", 512)
+        patch.setattr(simulation, "REFERENCE_CHECK_SAMPLES", 1_024)
         patch.setattr(simulation, "SIM_SAMPLES", 2_048)
         return bench.bench_simulation(quick=True)
 

@@ -8,7 +8,13 @@ from nlrdm.errors import OptionError
 from nlrdm.model.terms import encode, parse_term
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.simulation.rk4 import simulate_equation
-from nlrdm.simulation.shooting import ShootingWindows, shooting_windows, window_length, windowed_errors
+from nlrdm.simulation.shooting import (
+    WINDOW_SUBSTEPS,
+    ShootingWindows,
+    shooting_windows,
+    window_length,
+    windowed_errors,
+)
 
 FS = 512.0
 DT = 1.0 / FS
@@ -65,7 +71,7 @@ def test_noise_free_truth_scores_zero_and_a_wrong_stiffness_does_not():
     windows = shooting_windows(p.shape[0], rows, rows[::2], window_length(14.0, DT))
     error = windowed_errors(M, [C, C], [K, 1.01 * K], code, np.vstack([truth, truth]), 1, force,
                             p, v, p[:, 0], windows, DT)
-    assert error.nmse[0] < 1e-8
+    assert error.nmse[0] < 1e-7  # RK4's truncation at two steps a sample: rms 3e-6 of the motion
     assert 1e-3 < error.nmse[1] < 50.0
     assert not error.diverged.any()
 
@@ -96,6 +102,17 @@ def test_windowed_error_matches_solve_ivp_started_from_each_measured_state():
     y = p[np.concatenate(scored), 0]
     reference = 100 * sse / (y.size * np.var(y))
     assert error.nmse[0] == pytest.approx(reference, rel=1e-3)
+
+
+def test_default_window_substeps_give_the_error_of_a_step_eight_times_finer():
+    force, p, v, code, truth = duffing_case(n=2048, seed=3)
+    windows = shooting_windows(p.shape[0], np.arange(100, 2000), np.arange(101, 2000, 2),
+                               window_length(14.0, DT))
+    models = np.vstack([truth, truth * np.array([1.3, 0.0]), truth * np.array([0.7, 2.0])])
+    args = (M, 1.1 * C, 1.002 * K, code, models, 1, force, p, v, p[:, 0], windows, DT)
+    default, fine = windowed_errors(*args), windowed_errors(*args, substeps=8 * WINDOW_SUBSTEPS)
+    assert np.all(default.nmse > 1e-3)
+    np.testing.assert_allclose(default.nmse, fine.nmse, rtol=2e-3)
 
 
 def test_a_diverging_model_scores_inf_and_is_flagged():
@@ -153,7 +170,7 @@ def test_offsets_are_zero_and_scores_unchanged_on_noise_free_data_without_offset
     windows = shooting_windows(p.shape[0], np.arange(100, 2000), np.arange(100, 2000, 2), 120)
     args = (M, C, K, code, truth, 1, force, p, v, p[:, 0], windows, DT)
     fitted, plain = windowed_errors(*args), windowed_errors(*args, offset=False)
-    assert fitted.nmse[0] <= plain.nmse[0] < 1e-8
+    assert fitted.nmse[0] <= plain.nmse[0] < 1e-7
     assert np.all(np.abs(fitted.offsets) < 1e-4 * np.abs(p[:, 0]).max())
 
 

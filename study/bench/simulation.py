@@ -39,6 +39,10 @@ SIM_QUICK_SAMPLES = 2_048
 """Output samples of the single-equation rows with ``--quick`` (2 s: solve_ivp needs ~10 s per
 run at 20,000 samples on the busy machine, and its tolerance is searched)."""
 
+REFERENCE_CHECK_SAMPLES = 2_048
+"""Output samples of the reference check (DOP853 at rtol 1e-12 takes half a minute on the whole
+record, 9 s on these 2 s; the check gave 7.1e-9 on the whole record and gives 5.5e-9 here)."""
+
 SIM_TARGET_ERROR = 1e-6
 """Relative error (max |p - p_ref| / max |p_ref|) that every method is brought to."""
 
@@ -134,7 +138,8 @@ def bench_simulation(quick: bool = False) -> list[dict]:
     The reference is RK4 at 64 substeps (fourth order, steps aligned with the input's kinks at
     the samples); DOP853 at ``rtol`` 1e-12 is checked against it and reported as a row too.
     Each method's step or tolerance is the loosest reaching :data:`SIM_TARGET_ERROR`; its time is
-    the median over repeats (with ``quick``, solve_ivp's one run found in the walk).
+    the median over repeats for the compiled RK4 (milliseconds), the one run found in the walk for
+    solve_ivp (seconds each, so one run's timing noise is small beside them).
     """
     case = simulation_case(SIM_QUICK_SAMPLES if quick else SIM_SAMPLES)
     compiled_response(case, 1)  # compile (or load the numba cache) first
@@ -148,17 +153,21 @@ def bench_simulation(quick: bool = False) -> list[dict]:
     for method in ("RK45", "DOP853"):
         found = _loosest(SIM_TOLERANCES, SIM_TOLERANCES.index(SIM_RTOL_GUESS[quick, method]),
                          lambda r, m=method: ivp_response(case, m, r), reference)
-        if not quick:
-            found["seconds"], found["cpu_seconds"] = median_seconds(
-                lambda m=method, r=found["candidate"]: ivp_response(case, m, r), 3)
         rows.append(_simulation_row(f"solve_ivp {method}, rtol={found['candidate']:g}", steps,
                                     found))
-    check = relative_error(ivp_response(case, "DOP853", 1e-12)[0], reference)
-    rows.append({"method": "reference check: solve_ivp DOP853 rtol=1e-12 vs RK4 substeps=64",
-                 "models": 1, "steps": steps, "seconds": None, "cpu_seconds": None,
-                 "error": check})
-    return rows + bench_batch(simulation_case(SIM_SAMPLES), 100 if quick else 1000,
-                              1 if quick else 3)
+    return rows + [reference_check()] + bench_batch(simulation_case(SIM_SAMPLES),
+                                                    100 if quick else 1000, 1 if quick else 3)
+
+
+def reference_check() -> dict:
+    """The reference (RK4 at 64 substeps) against solve_ivp's DOP853 at ``rtol`` 1e-12, on the
+    first :data:`REFERENCE_CHECK_SAMPLES` samples of the case."""
+    case = simulation_case(REFERENCE_CHECK_SAMPLES)
+    check = relative_error(ivp_response(case, "DOP853", 1e-12)[0], compiled_response(case, 64))
+    return {"method": f"reference check: solve_ivp DOP853 rtol=1e-12 vs RK4 substeps=64, first "
+                      f"{case.t.size} samples",
+            "models": 1, "steps": case.t.size - 1, "seconds": None, "cpu_seconds": None,
+            "error": check}
 
 
 def _simulation_row(method: str, steps: int, found: dict) -> dict:
@@ -235,18 +244,18 @@ def bench_batch(case: SimulationCase, n_models: int, repeats: int) -> list[dict]
     reference = reference_response(case).p
     problem, _, fits = batch_models(case, n_models)
     simulate_batch(case, problem, fits[:2])  # compile (or load the numba cache) first
-    batch, loop = simulate_batch(case, problem, fits), simulate_loop(case, problem, fits)
+    methods = (("batch simulate_equations_batch", simulate_batch),
+               ("loop of simulate_equation", simulate_loop))
+    runs = {method: [timed(lambda f=function: f(case, problem, fits)) for _ in range(repeats)]
+            for method, function in methods}
+    (batch, *_), (loop, *_) = (runs[method][0] for method, _ in methods)
     same = bool(np.array_equal(np.isnan(batch[:, 0]), np.isnan(loop[:, 0]))
                 and np.allclose(batch, loop, rtol=0.0, atol=1e-15, equal_nan=True))
     bounded = ~np.isnan(batch[:, 0])
     errors = np.sqrt(np.mean((batch[bounded] - reference) ** 2, axis=1)) / rms(reference)
-    rows = []
-    for method, function in (("batch simulate_equations_batch", simulate_batch),
-                             ("loop of simulate_equation", simulate_loop)):
-        seconds, cpu = median_seconds(lambda f=function: f(case, problem, fits), repeats)
-        rows.append({"method": method, "models": len(fits), "steps": case.t.size - 1,
-                     "seconds": seconds, "cpu_seconds": cpu,
-                     "error": float(errors.min()), "diverged": int((~bounded).sum()),
-                     "identical": same})
-    return rows
+    return [{"method": method, "models": len(fits), "steps": case.t.size - 1,
+             "seconds": float(np.median([wall for _, wall, _ in runs[method]])),
+             "cpu_seconds": float(np.median([cpu for _, _, cpu in runs[method]])),
+             "error": float(errors.min()), "diverged": int((~bounded).sum()), "identical": same}
+            for method, _ in methods]
 
