@@ -240,15 +240,17 @@ BATCH_BOUND = 1.0
 
 
 def bench_batch(case: SimulationCase, n_models: int, repeats: int) -> list[dict]:
-    """The best ``n_models`` subsets re-scored by simulation error: one batch call vs a loop."""
+    """The best ``n_models`` subsets re-scored by simulation error: one batch call (median of
+    ``repeats`` runs) vs a loop (one run)."""
     reference = reference_response(case).p
     problem, _, fits = batch_models(case, n_models)
     simulate_batch(case, problem, fits[:2])  # compile (or load the numba cache) first
-    methods = (("batch simulate_equations_batch", simulate_batch),
-               ("loop of simulate_equation", simulate_loop))
-    runs = {method: [timed(lambda f=function: f(case, problem, fits)) for _ in range(repeats)]
-            for method, function in methods}
-    (batch, *_), (loop, *_) = (runs[method][0] for method, _ in methods)
+    # the loop takes seconds, its timing noise is small beside it: one run (the batch's repeats)
+    methods = (("batch simulate_equations_batch", simulate_batch, repeats),
+               ("loop of simulate_equation", simulate_loop, 1))
+    runs = {method: [timed(lambda f=function: f(case, problem, fits)) for _ in range(count)]
+            for method, function, count in methods}
+    (batch, *_), (loop, *_) = (runs[method][0] for method, *_ in methods)
     same = bool(np.array_equal(np.isnan(batch[:, 0]), np.isnan(loop[:, 0]))
                 and np.allclose(batch, loop, rtol=0.0, atol=1e-15, equal_nan=True))
     bounded = ~np.isnan(batch[:, 0])
@@ -257,5 +259,5 @@ def bench_batch(case: SimulationCase, n_models: int, repeats: int) -> list[dict]
              "seconds": float(np.median([wall for _, wall, _ in runs[method]])),
              "cpu_seconds": float(np.median([cpu for _, _, cpu in runs[method]])),
              "error": float(errors.min()), "diverged": int((~bounded).sum()), "identical": same}
-            for method, _ in methods]
+            for method, *_ in methods]
 
