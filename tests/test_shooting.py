@@ -11,6 +11,7 @@ from nlrdm.simulation.rk4 import simulate_equation
 from nlrdm.simulation.shooting import (
     WINDOW_SUBSTEPS,
     ShootingWindows,
+    offset_modes,
     shooting_windows,
     window_length,
     windowed_errors,
@@ -113,6 +114,20 @@ def test_default_window_substeps_give_the_error_of_a_step_eight_times_finer():
     default, fine = windowed_errors(*args), windowed_errors(*args, substeps=8 * WINDOW_SUBSTEPS)
     assert np.all(default.nmse > 1e-3)
     np.testing.assert_allclose(default.nmse, fine.nmse, rtol=2e-3)
+
+
+def test_offsets_are_estimated_only_for_the_modes_a_model_reads_same_error_as_with_all():
+    force, p, v, code, truth = duffing_case(n=2048, seed=1)
+    assert offset_modes(code, 0, 2).tolist() == [0, 1]
+    assert offset_modes(code, 0, 2, active=np.array([True, False])).tolist() == [0]
+    windows = shooting_windows(p.shape[0], np.arange(100, 2000), np.arange(101, 2000, 2), 120)
+    cubic_only = truth * np.array([1.0, 0.0])
+    args = (M, C, 1.01 * K, code)
+    rest = (1, force, p + 1e-5, v, p[:, 0], windows, DT)
+    together = windowed_errors(*args, np.vstack([truth, cubic_only]), *rest)
+    alone = windowed_errors(*args, cubic_only[None, :], *rest)
+    assert together.nmse[1] == alone.nmse[0]
+    assert np.all(together.offsets[1, :, 1] == 0.0) and np.any(together.offsets[0, :, 1] != 0.0)
 
 
 def test_a_diverging_model_scores_inf_and_is_flagged():

@@ -163,18 +163,22 @@ def _window_run(mass, c, k, kind, state, power, param, start, coeffs, r, force, 
 @njit(cache=True, parallel=True)
 def _windows_sse(mass, c, k, kind, state, power, param, start, factor_offset, term_offset,
                  coeffs, r, force, p_in, v_in, measured, weight, dt, substeps, bound, w_start,
-                 w_end, anchors, free, prior, sse, offsets):  # pragma: no cover - compiled
+                 w_end, anchors, free_all, free_offset, prior, sse,
+                 offsets):  # pragma: no cover - compiled
     """Squared error of model m in window w into ``sse[m, w]`` (``inf`` if it diverged).
 
-    ``anchors[w]`` holds every factor's slider position at window w's first sample. ``free``
-    (q,) lists the modes whose static offset is estimated in each window (see
-    :func:`windowed_errors`, ``free[0]`` is ``r``): Gauss-Newton steps from zero, the
-    sensitivities by one run per offset; the error is the smallest of the runs at zero, at the
-    own offset's step and at the joint step (each compared less its own mode's offset).
+    ``anchors[w]`` holds every factor's slider position at window w's first sample.
+    ``free_all[free_offset[m]:free_offset[m + 1]]`` lists the modes whose static offset is
+    estimated for model m in each window (see :func:`windowed_errors`; its first is ``r``):
+    Gauss-Newton steps from zero, the sensitivities by one run per offset; the error is the
+    smallest of the runs at zero, at the own offset's step and at the joint step (each compared
+    less its own mode's offset).
     """
-    n_windows, n_modes, q = w_start.size, p_in.shape[1], free.size
+    n_windows, n_modes = w_start.size, p_in.shape[1]
     for job in prange(c.size * n_windows):
         m, w = job // n_windows, job % n_windows
+        free = free_all[free_offset[m]:free_offset[m + 1]]
+        q = free.size
         s0 = w_start[w]
         s1 = w_end[w]
         f0, f1 = factor_offset[m], factor_offset[m + 1]
@@ -317,26 +321,45 @@ def windowed_errors(mass: float, c: ArrayLike, k: ArrayLike, code: TermCode, coe
     n_models = coeffs.shape[0]
     c, k = (np.broadcast_to(np.asarray(x, dtype=float), (n_models,)).copy() for x in (c, k))
     flat, factor_offset, term_offset = flat_codes(code, coeffs)
-    free = offset_modes(code, r, p_in.shape[1]) if offset else np.zeros(0, dtype=np.int64)
+    free, free_offset = (_models_offset_modes(code, coeffs, r, p_in.shape[1]) if offset else
+                         (np.zeros(0, dtype=np.int64), np.zeros(n_models + 1, dtype=np.int64)))
     sse = np.zeros((n_models, windows.n_windows))
     offsets = np.zeros((n_models, windows.n_windows, p_in.shape[1]))
     _windows_sse(mass, c, k, *flat, factor_offset, term_offset, coeffs[coeffs != 0.0], r, force,
                  p_in, v_in, measured, windows.scored, dt, substeps, bound, windows.start,
                  windows.end, slider_positions(flat[0], flat[1], flat[3], p_in, windows.start),
-                 free, prior, sse, offsets)
+                 free, free_offset, prior, sse, offsets)
     return WindowedError(nmse=nmse_from_sse(sse.sum(axis=1), _scored_measurement(measured, windows)),
                          diverged=~np.isfinite(sse).all(axis=1), n_windows=windows.n_windows,
                          offsets=offsets)
 
 
-def offset_modes(code: TermCode, r: int, n_modes: int) -> np.ndarray:
+def offset_modes(code: TermCode, r: int, n_modes: int,
+                 active: np.ndarray | None = None) -> np.ndarray:
     """0-based modes whose offset a window estimates: ``r``, and each mode a term takes ``p`` of.
 
     A velocity factor does not see a static offset; a displacement factor (``p``, ``|p|``, a
-    gap) of another mode does, through the input the simulation is driven with.
+    gap) of another mode does, through the input the simulation is driven with. ``active``
+    (n_terms,) of bool: only those terms count (one model's nonzero coefficients).
     """
-    seen = {int(s) for kind, s in zip(code.kind, code.state) if KINDS[kind] in ("p", "absp", "gap")}
+    rows = np.arange(code.kind.size)
+    if active is not None:
+        rows = rows[np.repeat(np.asarray(active, dtype=bool), np.diff(code.start))]
+    seen = {int(code.state[i]) for i in rows if KINDS[code.kind[i]] in ("p", "absp", "gap")}
     return np.array([r] + sorted(seen - {r}), dtype=np.int64)
+
+
+def _models_offset_modes(code: TermCode, coeffs: np.ndarray, r: int, n_modes: int
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Each model's :func:`offset_modes` (of its nonzero terms), concatenated, and the offsets
+    of model m's ``[free_offset[m], free_offset[m + 1])``.
+
+    A mode no term of a model reads has an exactly zero sensitivity column, so leaving it out
+    gives the same step and error at a run less per window and mode.
+    """
+    parts = [offset_modes(code, r, n_modes, row != 0.0) for row in coeffs]
+    bounds = np.concatenate([[0], np.cumsum([part.size for part in parts])]).astype(np.int64)
+    return np.concatenate(parts), bounds
 
 
 def _scored_measurement(measured: np.ndarray, windows: ShootingWindows) -> np.ndarray:
