@@ -429,15 +429,15 @@ def whole_record_nmse(prepared: Prepared, selection: Selection, memo: dict | Non
     ``memo`` (one per problem) keeps the scores of the equations already integrated: methods
     often choose the same model, and the exhaustive front holds most of their choices.
     """
-    key = (selection.forced["c"], selection.forced["k"],
+    key = (tuple(sorted(selection.forced.items())),
            tuple(sorted((name, selection.coefficients[name]) for name in selection.terms)))
-    if memo is None or key not in memo:
-        scores = simulation_scores(prepared.dataset.record, prepared.states, prepared.problem,
-                                   selection)[1]
-        if memo is None:
-            return scores["nmse_simulation"]
-        memo[key] = scores["nmse_simulation"]
-    return memo[key]
+    if memo is not None and key in memo:
+        return memo[key]
+    value = simulation_scores(prepared.dataset.record, prepared.states, prepared.problem,
+                              selection)[1]["nmse_simulation"]
+    if memo is not None:
+        memo[key] = value
+    return value
 
 
 def score_selection(prepared: Prepared, selection: Selection, method: str, digest: str,

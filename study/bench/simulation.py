@@ -32,7 +32,7 @@ from study.bench.systems import (
     rms,
     simulation_case,
 )
-from study.bench.timing import median_seconds, timed
+from study.bench.timing import median_seconds, median_timed, timed
 from study.rigs import NONLINEAR_MODES
 
 SIM_QUICK_SAMPLES = 2_048
@@ -245,19 +245,16 @@ def bench_batch(case: SimulationCase, n_models: int, repeats: int) -> list[dict]
     reference = reference_response(case).p
     problem, _, fits = batch_models(case, n_models)
     simulate_batch(case, problem, fits[:2])  # compile (or load the numba cache) first
-    # the loop takes seconds, its timing noise is small beside it: one run (the batch's repeats)
-    methods = (("batch simulate_equations_batch", simulate_batch, repeats),
-               ("loop of simulate_equation", simulate_loop, 1))
-    runs = {method: [timed(lambda f=function: f(case, problem, fits)) for _ in range(count)]
-            for method, function, count in methods}
-    (batch, *_), (loop, *_) = (runs[method][0] for method, *_ in methods)
+    batch, *batch_seconds = median_timed(lambda: simulate_batch(case, problem, fits), repeats)
+    # the loop takes seconds, its timing noise is small beside it: one run
+    loop, *loop_seconds = median_timed(lambda: simulate_loop(case, problem, fits), 1)
     same = bool(np.array_equal(np.isnan(batch[:, 0]), np.isnan(loop[:, 0]))
                 and np.allclose(batch, loop, rtol=0.0, atol=1e-15, equal_nan=True))
     bounded = ~np.isnan(batch[:, 0])
     errors = np.sqrt(np.mean((batch[bounded] - reference) ** 2, axis=1)) / rms(reference)
     return [{"method": method, "models": len(fits), "steps": case.t.size - 1,
-             "seconds": float(np.median([wall for _, wall, _ in runs[method]])),
-             "cpu_seconds": float(np.median([cpu for _, _, cpu in runs[method]])),
-             "error": float(errors.min()), "diverged": int((~bounded).sum()), "identical": same}
-            for method, *_ in methods]
+             "seconds": wall, "cpu_seconds": cpu, "error": float(errors.min()),
+             "diverged": int((~bounded).sum()), "identical": same}
+            for method, (wall, cpu) in (("batch simulate_equations_batch", batch_seconds),
+                                        ("loop of simulate_equation", loop_seconds))]
 

@@ -10,13 +10,15 @@ import numpy as np
 
 def median_seconds(function: Callable[[], object], repeats: int) -> tuple[float, float]:
     """Median wall-clock and CPU (all threads of this process) seconds over ``repeats`` calls."""
-    wall, cpu = [], []
-    for _ in range(repeats):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        function()
-        wall.append(time.perf_counter() - start)
-        cpu.append(time.process_time() - start_cpu)
-    return float(np.median(wall)), float(np.median(cpu))
+    _, wall, cpu = median_timed(function, repeats)
+    return wall, cpu
+
+
+def median_timed(function: Callable[[], object], repeats: int) -> tuple[object, float, float]:
+    """The first call's value, and the median wall-clock and CPU seconds over ``repeats`` calls."""
+    runs = [timed(function) for _ in range(repeats)]
+    return (runs[0][0], float(np.median([wall for _, wall, _ in runs])),
+            float(np.median([cpu for _, _, cpu in runs])))
 
 
 
