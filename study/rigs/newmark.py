@@ -4,8 +4,8 @@
 acceleration rule (unconditionally stable, so the kHz modes of a finite-element beam do not
 limit the step), with Newton iterations on the few nonlinear springs. The linear effective
 matrix is inverted once; each step reduces the nonlinear solve to the springs' own coordinates
-(Woodbury), so a step costs one matrix-vector product per term of the right-hand side however
-many Newton iterations run.
+(Woodbury), so a step costs one matrix-vector product (the inverse times mass and damping,
+stacked) however many Newton iterations run, and allocates nothing.
 
 Forces are given at the output samples and interpolated linearly within a step. A response
 that becomes non-finite or exceeds ``bound`` raises :class:`~nlrdm.errors.IntegrationError`
@@ -152,57 +152,115 @@ def integrate_physical(M: ArrayLike, C: ArrayLike, K: ArrayLike, force: ArrayLik
 
 
 @njit(cache=True)
-def _spring_solve(s, coeffs, b, d):  # pragma: no cover - compiled
-    """Newton on ``d + s g(d) = b`` (the step in spring coordinates); return g(d), ok."""
-    n = b.size
-    g = np.zeros(n)
-    slope = np.empty(n)
-    jac = np.empty((n, n))
-    for _ in range(_NEWTON_ITERATIONS):
-        for i in range(n):
-            c0, c1, c2, c3 = coeffs[i, 0], coeffs[i, 1], coeffs[i, 2], coeffs[i, 3]
-            g[i] = c0 + d[i] * (c1 + d[i] * (c2 + d[i] * c3))
-            slope[i] = c1 + d[i] * (2.0 * c2 + 3.0 * c3 * d[i])
-        residual = d + s @ g - b
-        for i in range(n):
+def _small_solve(jac, rhs, out):  # pragma: no cover - compiled
+    """``out = jac^-1 rhs`` for a small dense ``jac`` (n, n), by Gaussian elimination with
+    partial pivoting; ``jac`` and ``rhs`` are overwritten. No allocation: it runs at every
+    Newton iteration of every step."""
+    n = rhs.size
+    for col in range(n):
+        pivot = col
+        for i in range(col + 1, n):
+            if abs(jac[i, col]) > abs(jac[pivot, col]):
+                pivot = i
+        if pivot != col:
             for j in range(n):
+                jac[col, j], jac[pivot, j] = jac[pivot, j], jac[col, j]
+            rhs[col], rhs[pivot] = rhs[pivot], rhs[col]
+        for i in range(col + 1, n):
+            factor = jac[i, col] / jac[col, col]
+            for j in range(col, n):
+                jac[i, j] -= factor * jac[col, j]
+            rhs[i] -= factor * rhs[col]
+    for i in range(n - 1, -1, -1):
+        total = rhs[i]
+        for j in range(i + 1, n):
+            total -= jac[i, j] * out[j]
+        out[i] = total / jac[i, i]
+
+
+@njit(cache=True)
+def _spring_force(coeffs, d, g):  # pragma: no cover - compiled
+    """``g[i] = c0 + c1 d + c2 d^2 + c3 d^3`` of each spring, into ``g``."""
+    for i in range(d.size):
+        g[i] = coeffs[i, 0] + d[i] * (coeffs[i, 1] + d[i] * (coeffs[i, 2] + d[i] * coeffs[i, 3]))
+
+
+@njit(cache=True)
+def _spring_solve(s, coeffs, b, d, g, work):  # pragma: no cover - compiled
+    """Newton on ``d + s g(d) = b`` (the step in spring coordinates) from ``d``, in place: ``d``
+    and ``g = g(d)`` on return; True if it converged. ``work`` (n + 3, n) is scratch."""
+    n = b.size
+    jac, residual, step, slope = work[:n], work[n], work[n + 1], work[n + 2]
+    for _ in range(_NEWTON_ITERATIONS):
+        _spring_force(coeffs, d, g)
+        for i in range(n):
+            slope[i] = coeffs[i, 1] + d[i] * (2.0 * coeffs[i, 2] + 3.0 * coeffs[i, 3] * d[i])
+        for i in range(n):
+            total = d[i] - b[i]
+            for j in range(n):
+                total += s[i, j] * g[j]
                 jac[i, j] = s[i, j] * slope[j] + (1.0 if i == j else 0.0)
-        step = np.linalg.solve(jac, residual)
-        d -= step
-        scale = max(np.max(np.abs(d)), np.max(np.abs(b)))
-        if np.max(np.abs(step)) <= 1e-13 * scale or scale == 0.0:
-            for i in range(n):
-                g[i] = coeffs[i, 0] + d[i] * (coeffs[i, 1] + d[i] * (coeffs[i, 2]
-                                                                     + d[i] * coeffs[i, 3]))
-            return g, True
-    return g, False
+            residual[i] = total
+        _small_solve(jac, residual, step)
+        biggest_step, scale = 0.0, 0.0
+        for i in range(n):
+            d[i] -= step[i]
+            biggest_step = max(biggest_step, abs(step[i]))
+            scale = max(scale, abs(d[i]), abs(b[i]))
+        if biggest_step <= 1e-13 * scale or scale == 0.0:
+            _spring_force(coeffs, d, g)
+            return True
+    return False
 
 
 @njit(cache=True)
 def _newmark(M, C, k_inv, direction, coeffs, z, s, force, h, substeps, x, v, a, bound,
              x_out, v_out, a_out):  # pragma: no cover - compiled
-    """Newmark (gamma = 1/2, beta = 1/4) steps; return (status, output index, max |x|)."""
+    """Newmark (gamma = 1/2, beta = 1/4) steps; return (status, output index, max |x|).
+
+    Each step solves ``(K + 2 C / h + 4 M / h^2) y = f + M (4 x / h^2 + 4 v / h + a)
+    + C (2 x / h + v)`` as ``y = k_inv f + (k_inv M) u_M + (k_inv C) u_C`` with the two
+    products stacked into one matrix (one matrix-vector product a step, ``k_inv f`` for every
+    sample in one product beforehand), then corrects ``y`` for the springs (Woodbury). Every
+    buffer is allocated once.
+    """
     n_out, n_dof = force.shape
+    n_springs = direction.shape[0]
+    k_force = force @ k_inv.T
+    stacked = np.empty((n_dof, 2 * n_dof))
+    stacked[:, :n_dof] = k_inv @ M
+    stacked[:, n_dof:] = k_inv @ C
+    u, y = np.empty(2 * n_dof), np.empty(n_dof)
+    d, b, g, dv = np.empty(n_springs), np.empty(n_springs), np.empty(n_springs), np.empty(n_springs)
+    work = np.empty((n_springs + 3, n_springs))
+    x, v, a = x.copy(), v.copy(), a.copy()
     x_out[0] = x
     v_out[0] = v
     a_out[0] = a
-    d = direction @ x
+    np.dot(direction, x, d)
     for n in range(n_out - 1):
         for j in range(substeps):
             w = (j + 1.0) / substeps
-            f = (1.0 - w) * force[n] + w * force[n + 1]
-            rhs = f + M @ ((4.0 / h**2) * x + (4.0 / h) * v + a) + C @ ((2.0 / h) * x + v)
-            y = k_inv @ rhs
-            x_new = y
-            if direction.shape[0] > 0:
-                d = d + h * (direction @ v)
-                g, ok = _spring_solve(s, coeffs, direction @ y, d)
-                if not ok:
+            for i in range(n_dof):
+                u[i] = (4.0 / h**2) * x[i] + (4.0 / h) * v[i] + a[i]
+                u[n_dof + i] = (2.0 / h) * x[i] + v[i]
+            np.dot(stacked, u, y)
+            for i in range(n_dof):
+                y[i] += (1.0 - w) * k_force[n, i] + w * k_force[n + 1, i]
+            if n_springs > 0:
+                np.dot(direction, v, dv)
+                for i in range(n_springs):
+                    d[i] += h * dv[i]
+                np.dot(direction, y, b)
+                if not _spring_solve(s, coeffs, b, d, g, work):
                     return _NO_CONVERGENCE, n + 1, np.max(np.abs(x))
-                x_new = y - z @ g
-            a = (4.0 / h**2) * (x_new - x - h * v) - a
-            v = (2.0 / h) * (x_new - x) - v
-            x = x_new
+                for i in range(n_dof):
+                    for q in range(n_springs):
+                        y[i] -= z[i, q] * g[q]
+            for i in range(n_dof):
+                a[i] = (4.0 / h**2) * (y[i] - x[i] - h * v[i]) - a[i]
+                v[i] = (2.0 / h) * (y[i] - x[i]) - v[i]
+                x[i] = y[i]
         amplitude = np.max(np.abs(x))
         if not (amplitude <= bound and np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
             return DIVERGED, n + 1, amplitude
