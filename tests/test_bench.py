@@ -48,9 +48,13 @@ def test_compiled_rk4_agrees_with_solve_ivp_dop853_to_the_stated_error():
 
 
 def test_fine_reference_matches_solve_ivp_at_tight_tolerance(small_simulation_rows):
+    # DOP853 at rtol 1e-12 is itself good to ~1.5e-8 on this second (against rtol 1e-13; RK4 at
+    # 64 substeps is within 2e-12 of 256), and its step control moves that figure between
+    # machines (1.7e-8 on one, under 1e-8 on another): the check is that the reference is 20x
+    # tighter than the target the methods are brought to
     check = [row for row in small_simulation_rows if row["seconds"] is None]
     assert len(check) == 1
-    assert check[0]["error"] <= 0.01 * bench.SIM_TARGET_ERROR
+    assert check[0]["error"] <= 0.05 * bench.SIM_TARGET_ERROR
 
 
 def test_batch_equals_the_loop_of_single_simulations(small_simulation_rows):

@@ -5,8 +5,8 @@ The exhaustive search is timed against
 * a plain loop of ``numpy.linalg.lstsq`` per subset (train half) and NMSE on the validation half,
   timed on a random sample of subsets and **extrapolated** to all ``2**n`` (it would take hours);
 * mlxtend's ``ExhaustiveFeatureSelector`` with scikit-learn's ``LinearRegression`` on the same
-  predefined half split, ``c`` and ``k`` fixed in, columns scaled to unit norm (n = 10 only, run
-  in full).
+  predefined half split, ``c`` and ``k`` fixed in, columns scaled to unit norm (n = 10 and the
+  smaller N only, run in full: its cost per subset is linear in N, as the loop's).
 
 Both run with one BLAS thread (threadpoolctl): on 2 shared cores a multi-threaded BLAS made the
 loop 4x slower, and the fast search does not use BLAS after the Gram build. The problems are the
@@ -84,7 +84,8 @@ def _mlxtend_seconds(problem: RegressionProblem) -> tuple[float, dict[int, tuple
 
 
 def bench_exhaustive(quick: bool = False) -> list[dict]:
-    """The search against the plain lstsq loop (sampled, extrapolated) and mlxtend (n = 10)."""
+    """The search against the plain lstsq loop (sampled, extrapolated) and mlxtend (n = 10, the
+    smaller N)."""
     rng = np.random.default_rng(0)
     sizes = (10, 16, 20) if quick else (10, 16, 20, 24)
     samples = (5_000,) if quick else (5_000, 20_000)
@@ -107,7 +108,7 @@ def bench_exhaustive(quick: bool = False) -> list[dict]:
                    "seconds": seconds, "cpu_seconds": cpu, "naive_seconds": naive,
                    "naive_extrapolated_from": len(checked),
                    "mlxtend_seconds": None, "identical": _identical(result, plain)}
-            if n_terms == 10:
+            if n_terms == 10 and n_samples == samples[0]:
                 with threadpool_limits(1):
                     row["mlxtend_seconds"], best = _mlxtend_seconds(problem)
                 row["identical"] = row["identical"] and all(

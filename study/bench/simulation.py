@@ -35,9 +35,14 @@ from study.bench.systems import (
 from study.bench.timing import median_seconds, median_timed, timed
 from study.rigs import NONLINEAR_MODES
 
+SIM_SINGLE_SAMPLES = 4_096
+"""Output samples of the single-equation rows (4 s of the case; the batch keeps all
+:data:`~study.bench.systems.SIM_SAMPLES`). Every method integrates the same record, so the
+ratios are those of the whole record: each method's cost is linear in its length (solve_ivp
+took 7 and 14 s a run on all 20,000 samples, and its tolerance is searched)."""
+
 SIM_QUICK_SAMPLES = 2_048
-"""Output samples of the single-equation rows with ``--quick`` (2 s: solve_ivp needs ~10 s per
-run at 20,000 samples on the busy machine, and its tolerance is searched)."""
+"""Output samples of the single-equation rows with ``--quick``."""
 
 REFERENCE_CHECK_SAMPLES = 2_048
 """Output samples of the reference check (DOP853 at rtol 1e-12 takes half a minute on the whole
@@ -141,7 +146,7 @@ def bench_simulation(quick: bool = False) -> list[dict]:
     the median over repeats for the compiled RK4 (milliseconds), the one run found in the walk for
     solve_ivp (seconds each, so one run's timing noise is small beside them).
     """
-    case = simulation_case(SIM_QUICK_SAMPLES if quick else SIM_SAMPLES)
+    case = simulation_case(SIM_QUICK_SAMPLES if quick else SIM_SINGLE_SAMPLES)
     compiled_response(case, 1)  # compile (or load the numba cache) first
     reference = compiled_response(case, 64)
     steps = case.t.size - 1
