@@ -32,7 +32,7 @@ that is miscalibrated from a projected truth that is not the truth:
 * ``truth_exact``: the retained-mode truth on the exact coordinates of modes 1-5, no band limit,
   no offsets: what the projection on the retained modes costs, before any measurement.
 
-``python -m study.calibration [--quick] [--json]``.
+``python -m study.calibration [--quick] [--json] [--lower-edge FACTOR]``.
 """
 
 from __future__ import annotations
@@ -49,9 +49,10 @@ from nlrdm.metrics import nmse
 from nlrdm.model.equation import ModalEquation
 from nlrdm.nonlinear.identify import shooting_data
 from nlrdm.nonlinear.selection.by_simulation import ShootingData
-from nlrdm.nonlinear.states import modal_states
+from nlrdm.nonlinear.states import integration_band, modal_states
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.simulation.models import simulate_mode
+from nlrdm.simulation.shooting import ShootingWindows
 from study.harness import (
     NONLINEAR_MODES,
     RIGS,
@@ -70,11 +71,24 @@ from study.rigs.wing_fe import N_RIGID
 LEVELS = (0.2, 1.0, 3.0, 10.0)
 """Burst levels (x rig default) of the level sweep."""
 
+NOISE = 0.01
+"""Channel noise of every calibration record (fraction of each channel's RMS), as in the study."""
 
-def calibration_row(spec: DatasetSpec, kind: str | None = None) -> dict:
+CALIBRATED = 3.0
+"""A record is calibrated when the truth scores at most this many times the noise alone."""
+
+LOWER_EDGE = 0.5
+"""Where the error measure fails an exact truth, the record is scored again with the lower edge
+of its integration band at this fraction of the default (20 % of the mode's frequency instead
+of 40 %): the way around that the report shows, ``identify --band`` for a user."""
+
+
+def calibration_row(spec: DatasetSpec, kind: str | None = None, lower_edge: float = 1.0) -> dict:
     """Truth's windowed and whole-record simulation NMSE beside the noise-only NMSE of ``spec``.
 
     ``kind`` is the burst (``"chirp"`` or ``"sine"``; the study's default for the mode if None).
+    ``lower_edge`` scales the lower edge of the record's integration band (1: the default, 40 %
+    of the mode's frequency), for the modal states and hence for the error measure.
     A record the rig cannot produce (the coupled replica diverges at the top level) gives a row
     with its reason in ``error`` and no scores.
     """
@@ -82,7 +96,9 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None) -> dict:
     label = {"dataset": spec.name, "rig": spec.rig, "mode": spec.mode, "kind": kind,
              "level": spec.level}
     try:
-        prepared = prepare(make_dataset(spec, kind))
+        dataset = make_dataset(spec, kind)
+        low, high = integration_band(dataset.record)
+        prepared = prepare(dataset, band_hz=(lower_edge * low, high))
     except NlrdmError as error:
         return {**label, "windows": 0, "error": str(error)}
     dataset, states = prepared.dataset, prepared.states
@@ -149,6 +165,11 @@ def physical_truth(spec: DatasetSpec, kind: str, prepared: Prepared,
     out["physical_band_exact_below"] = equation_windows(
         shooting(p_band + below_p, v_band + below_v, 1), truth.terms, truth.c, truth.k,
         offset=False)
+    # a drift per window instead of a constant offset: the best quadratic in time of the exact
+    # part below the band, every coordinate, each window
+    drift_p, drift_v = (window_polynomials(x, data.windows, 2) for x in (below_p, below_v))
+    out["physical_band_quadratic_below"] = equation_windows(
+        shooting(p_band + drift_p, v_band + drift_v, 1), truth.terms, truth.c, truth.k)
     five = rig.modal_truth((1, 2, 3, 4, 5))[spec.mode - 1]
     five = ({n: a for n, a in five.terms.items() if a}, five.c, five.k)
     out["truth5_exact"] = equation_windows(shooting(p_all[:, flexible], v_all[:, flexible],
@@ -164,11 +185,34 @@ def physical_truth(spec: DatasetSpec, kind: str, prepared: Prepared,
     return out
 
 
+def round_off_sensitivity(spec: DatasetSpec, kind: str, relative: float = 1e-12) -> float:
+    """Largest change of the wing's noise-free accelerations when its burst force is scaled by
+    ``1 + relative``, over their largest value: ~1e-9 on a record that round-off cannot move,
+    of order one where the rig's response at that level depends sensitively on it."""
+    rig = _rig("wing")
+    burst, _ = _clean_burst(spec.rig, spec.mode, spec.level, spec.pattern, spec.decay, kind)
+    force = burst.record.force
+    exact, nudged = rig.response(force).a, rig.response(force * (1.0 + relative)).a
+    return float(np.max(np.abs(nudged - exact)) / np.max(np.abs(exact)))
+
+
+def window_polynomials(x: np.ndarray, windows: ShootingWindows, degree: int) -> np.ndarray:
+    """Each column of ``x`` (N, R) replaced, window by window, by its least-squares polynomial
+    of ``degree`` in time over the window (zero outside the windows)."""
+    out = np.zeros_like(x)
+    for s0, s1 in zip(windows.start, windows.end):
+        basis = np.vander(np.linspace(-1.0, 1.0, s1 - s0), degree + 1)
+        out[s0:s1] = basis @ np.linalg.lstsq(basis, x[s0:s1], rcond=None)[0]
+    return out
+
+
 DECOMPOSITION = (
     ("physical_exact", "physical truth, exact coordinates of every mode, no band, no offset"),
     ("physical_band_no_offset", "physical truth, band-limited coordinates, no offset"),
     ("physical_windows", "physical truth, band-limited coordinates, offsets (the measure)"),
     ("physical_band_exact_below", "physical truth, band-limited + the exact part below the band"),
+    ("physical_band_quadratic_below",
+     "physical truth, band-limited + a quadratic per window of that part, offsets"),
     ("truth5_exact", "five-mode truth, exact coordinates of modes 1-5, no band, no offset"),
     ("truth_exact", "projected truth (modes 1-3), exact coordinates, no band, no offset"),
     ("truth5_sensors", "five-mode truth, pseudo-inverse of the exact sensor displacements"),
@@ -214,16 +258,17 @@ def truth_whole(prepared: Prepared) -> float | None:
     return nmse(states.p_band[rows, r], simulated[rows])
 
 
-def calibration_specs(levels: Sequence[float] = LEVELS, noise: float = 0.01,
+def calibration_specs(levels: Sequence[float] = LEVELS, noise: float = NOISE,
                       seed: int = 0) -> list[tuple[DatasetSpec, str]]:
     """Every rig, nonlinear mode, burst kind and level, the study's noise, one seed."""
     return [(DatasetSpec(rig=rig, mode=mode, noise=noise, seed=seed, level=level), kind)
             for rig in RIGS for mode in NONLINEAR_MODES for kind in KINDS for level in levels]
 
 
-def calibration_rows(quick: bool = False) -> list[dict]:
-    """The calibration rows (the default level only if ``quick``)."""
-    return [calibration_row(spec, kind)
+def calibration_rows(quick: bool = False, lower_edge: float = 1.0) -> list[dict]:
+    """The calibration rows (the default level only if ``quick``; ``lower_edge``: see
+    :func:`calibration_row`)."""
+    return [calibration_row(spec, kind, lower_edge)
             for spec, kind in calibration_specs((1.0,) if quick else LEVELS)]
 
 
@@ -261,10 +306,6 @@ def calibration_table(rows: Sequence[dict]) -> str:
 
 def _number(x: float | None) -> str:
     return "diverged" if x is None else f"{x:.3g}"
-
-
-CALIBRATED = 3.0
-"""A record is calibrated when the truth scores at most this many times the noise alone."""
 
 
 def _label(row: dict, key: str = "truth_windows") -> str:
@@ -312,6 +353,11 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
     rows = calibration_rows(quick)
     v = verdicts(rows)
     scored, good = v["scored"], v["calibrated"]
+    failed = [(DatasetSpec(rig=r["rig"], mode=r["mode"], noise=NOISE, seed=0, level=r["level"]),
+               r["kind"]) for r in v["measure"]]
+    lowered = [{**calibration_row(spec, kind, LOWER_EDGE),
+                "round_off_sensitivity": round_off_sensitivity(spec, kind)}
+               for spec, kind in failed]
     bad = [_label(r) for r in scored if r not in good]
     floor = [r["physical_exact"] / r["noise_windows"] for r in v["wing"]
              if r.get("physical_exact") is not None]
@@ -374,27 +420,59 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
                f"{r['truth_windows_clean'] / r['noise_windows']:.3g}x, noisy "
                f"{r['truth_windows'] / r['noise_windows']:.3g}x)" for r in v["chain"]) + ". "
            if v["chain"] else "")
-        + "Where the physical truth itself is not calibrated, the error measure is at fault "
-        "(its band limit and constant offsets per window): "
+        + "Where the physical truth itself is not calibrated, the error measure fails an exact "
+        "truth: "
         + ("; ".join(_label(r, "physical_windows") for r in v["measure"]) if v["measure"]
-           else "nowhere") + ". `python -m study.calibration --decompose MODE KIND LEVEL` "
+           else "nowhere") + ". " + _lower_edge_text(v["measure"], lowered)
+        + "`python -m study.calibration --decompose MODE KIND LEVEL` "
         "scores one wing record's truths step by step from this ideal chain to the real one "
-        "(the band limit without offsets, the exact part below the band put back, the "
-        "five-mode truth, the pseudo-inverse of the exact sensor displacements, the noise-free "
-        "record).", ""])
+        "(the band limit without offsets, the exact part below the band put back, or a "
+        "quadratic drift per window of it, the five-mode truth, the "
+        "pseudo-inverse of the exact sensor displacements, the noise-free record); "
+        f"`--lower-edge {LOWER_EDGE:g}` scores every record with the lower edge moved.", ""])
     return text, {"rows": rows, "calibrated": len(good), "records": len(scored),
                   "measure_calibrated": len(v["measure_calibrated"]),
                   "wing_records": len(v["wing"]),
-                  "physical_truth_calibrated": len(v["physical_truth_calibrated"])}
+                  "physical_truth_calibrated": len(v["physical_truth_calibrated"]),
+                  "lower_edge": {"factor": LOWER_EDGE, "rows": lowered}}
+
+
+def _lower_edge_text(failed: Sequence[dict], lowered: Sequence[dict]) -> str:
+    """What the lower band edge does to the records whose exact truth the measure fails."""
+    if not failed:
+        return ""
+    cases = "; ".join(
+        f"{r['rig']} mode {r['mode']} {r['kind']} level {r['level']:g}: physical truth "
+        f"{_number(r['physical_windows'] / r['noise_windows'])}x -> "
+        + ("no record" if "error" in low else
+           f"{_number(low['physical_windows'] / low['noise_windows'])}x the noise, whose own "
+           f"score rises from {_number(r['noise_windows'])} % to {_number(low['noise_windows'])} %"
+           f" (projected truth {_number(low['truth_windows'] / low['noise_windows'])}x); a "
+           f"1e-12 change of its force moves the rig's response by "
+           f"{_number(low['round_off_sensitivity'])} of its peak")
+        for r, low in zip(failed, lowered))
+    return ("What fails there is the band, not the offsets: the quadratic pylon force puts "
+            "content below the band's lower edge (40 % of the mode's frequency) into every "
+            "coordinate, and it varies within a window, so neither a constant offset nor a "
+            "quadratic drift per window fitted to the exact part below the band stands in for it "
+            "(`--decompose`), while putting that part back calibrates the exact truth. The way "
+            f"around is a lower edge: at {LOWER_EDGE:g}x the default (`identify --band LO HI` "
+            f"for a user), {cases}. The price is a coarser resolution. Where a 1e-12 change of "
+            "the force moves the response by more than round-off (~1e-9), the rig's response at "
+            "that level depends sensitively on its input, so the record's "
+            "numbers differ between machines and builds, though each is a valid test. ")
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m study.calibration [--quick] [--json] [--decompose MODE KIND LEVEL]``."""
+    """``python -m study.calibration [--quick] [--json] [--lower-edge FACTOR]
+    [--decompose MODE KIND LEVEL]``."""
     parser = argparse.ArgumentParser(prog="python -m study.calibration")
     parser.add_argument("--quick", action="store_true", help="the default level only")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--decompose", nargs=3, metavar=("MODE", "KIND", "LEVEL"),
                         help="one wing record's truth step by step, ideal chain to real chain")
+    parser.add_argument("--lower-edge", type=float, default=1.0, metavar="FACTOR",
+                        help="lower edge of every record's integration band, x the default")
     args = parser.parse_args(argv)
     if args.decompose:
         mode, kind, level = int(args.decompose[0]), args.decompose[1], float(args.decompose[2])
@@ -407,7 +485,7 @@ def main(argv: list[str] | None = None) -> int:
             ratio = "" if value is None else f"  ({value / steps['noise_windows']:.3g}x noise)"
             print(f"{meaning:<72} {_number(value):>10}{ratio}")
         return 0
-    rows = calibration_rows(args.quick)
+    rows = calibration_rows(args.quick, args.lower_edge)
     print(json.dumps(rows, indent=1) if args.json else calibration_table(rows))
     return 0
 

@@ -332,15 +332,19 @@ def make_dataset(spec: DatasetSpec, kind: str | None = None) -> Dataset:
                    truth_linear={"c": truth.c, "k": truth.k})
 
 
-def prepare(dataset: Dataset, split: str = "random") -> Prepared:
+def prepare(dataset: Dataset, split: str = "random",
+            band_hz: tuple[float, float] | None = None) -> Prepared:
     """The regression problem of the dataset (its library, its seeded split) and the truth's size.
+
+    ``band_hz`` is the integration band (Hz) of the modal states, the record's default
+    (:func:`nlrdm.nonlinear.states.integration_band`) if None.
 
     Raises
     ------
     NlrdmError
         If the library is degenerate on these data.
     """
-    return with_split(_prepare_random(dataset), split)
+    return with_split(_prepare_random(dataset, band_hz), split)
 
 
 def with_split(prepared: Prepared, split: str) -> Prepared:
@@ -355,10 +359,10 @@ def with_split(prepared: Prepared, split: str) -> Prepared:
     return replace(prepared, problem=problem, split=split, shooting=data)
 
 
-def _prepare_random(dataset: Dataset) -> Prepared:
+def _prepare_random(dataset: Dataset, band_hz: tuple[float, float] | None) -> Prepared:
     spec, record = dataset.spec, dataset.record
     library, add = LIBRARIES[spec.library]
-    states = modal_states(record, start=dataset.t1)
+    states = modal_states(record, band_hz=band_hz, start=dataset.t1)
     terms = candidate_terms(record, states, library, add, NONLINEAR_MODES, spec.seed)
     problem = regression_problem(record, states, terms, spec.seed)
     rows = np.flatnonzero(states.window)
@@ -769,7 +773,7 @@ def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None,
     rows = []
     with threadpool_limits(limits=1):
         try:
-            base = _prepare_random(make_dataset(spec))
+            base = _prepare_random(make_dataset(spec), None)
         except NlrdmError as error:
             return [failed_score(spec, method, "", 0.0, error, rule, split)
                     for rule, split in variants for method in methods]

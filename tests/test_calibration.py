@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from nlrdm.model.terms import evaluate, parse_term
-from study.calibration import calibration_row, calibration_table, decomposition
+from nlrdm.simulation.shooting import ShootingWindows
+from study.calibration import (
+    calibration_row,
+    calibration_table,
+    decomposition,
+    round_off_sensitivity,
+    window_polynomials,
+)
 from study.harness import DatasetSpec
 from study.rigs.wing import wing_rig
 from study.rigs.wing_fe import N_RIGID, pylon_force
@@ -64,3 +71,32 @@ def test_wing_high_level_physical_truth_scores_within_the_noise_the_projected_tr
     assert steps["truth_windows"] > 10.0 * noise
     assert steps["truth_exact"] > 10.0 * noise
     assert steps["truth5_exact"] < steps["truth_exact"]
+
+
+def test_window_polynomials_reproduce_a_quadratic_in_each_window_and_not_a_cubic():
+    """Independent reference: a signal that is a different quadratic in each window is its own
+    fit; a cubic is not, and outside the windows the fit is zero."""
+    windows = ShootingWindows(start=np.array([0, 10, 25]), end=np.array([10, 25, 40]),
+                              scored=np.ones(45, dtype=bool))
+    t = np.arange(45, dtype=float)
+    quadratic = np.where(t < 10, 1.0 + 0.5 * t, np.where(t < 25, 3.0 - 0.1 * t**2, 0.02 * t**2))
+    x = np.column_stack([quadratic, 1e-3 * (t - 20.0) ** 3])
+    fit = window_polynomials(x, windows, 2)
+    assert np.allclose(fit[:40, 0], quadratic[:40], rtol=0.0, atol=1e-9)
+    assert np.all(fit[40:] == 0.0)
+    assert np.max(np.abs(fit[:40, 1] - x[:40, 1])) > 1e-3
+
+
+def test_a_lower_band_edge_raises_the_noise_floor_and_calibrates_the_physical_truth():
+    """Wing mode 3, sine burst at 10x the default level: through the default band the measure
+    fails even the physical truth; with the band's lower edge at half the default it is within
+    3x the noise, whose own score rises (more low-frequency noise is integrated). The rig's
+    response there moves by far more than round-off when the force changes by 1e-12, where the
+    default level's does not."""
+    spec = DatasetSpec(rig="wing", mode=3, noise=0.01, seed=0, level=10.0)
+    default, lowered = calibration_row(spec, "sine"), calibration_row(spec, "sine", 0.5)
+    assert default["physical_windows"] > 10.0 * default["noise_windows"]
+    assert lowered["physical_windows"] <= 3.0 * lowered["noise_windows"]
+    assert lowered["noise_windows"] > 3.0 * default["noise_windows"]
+    assert round_off_sensitivity(spec, "sine") > 1e-4
+    assert round_off_sensitivity(DatasetSpec(rig="wing", mode=3, noise=0.01, seed=0), "sine") < 1e-7
