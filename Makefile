@@ -1,5 +1,6 @@
 # The two commands of the README. Each sets itself up: a .venv with the package and its test extras
-# (the venv's own pip installs it: no pip upgrade, which asks the index on every fresh clone).
+# (the venv's own pip installs it: no pip upgrade, which asks the index on every fresh clone; pip
+# byte-compiles one file at a time, compileall on every core: 39 s instead of 53 s on 2 cores).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -9,7 +10,8 @@ STAMP := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q -e ".[test]"
+	$(PY) -m pip install -q --no-compile -e ".[test]"
+	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null
 	touch $(STAMP)
 
 test: $(STAMP)
