@@ -19,12 +19,17 @@ Chosen by the dynamic recovery experiment :func:`study.recovery.run_recovery` (3
 equations, one with quadratic stiffness, x noise 0.5, 1, 2, 5 % x 3 seeds, white and coloured,
 the whole pipeline on integrated burst records): the true support in 33/36 (white) and 24/36
 (coloured) cases by the equation error, 35/36 and 28/36 by the windowed simulation error (with
-its per-window static offsets, so ``p^2`` is no longer penalised). Neither returns it every time:
-at 2-5 % coloured noise the equation rule drops a weak true term and the simulation rule adds a
-spurious one, and twice chose the whole library. The simulation score recovers more often, but it
-is not yet calibrated on the wing above the lowest level (the report's calibration section: the
-exact equation up to hundreds of times the noise), and a score that does not tell the truth on
-the study's main rig should not choose its models by default. Until it does: the equation error.
+its per-window static offsets, so ``p^2`` is no longer penalised); on the block split 33/36 and
+24/36 against 34/36 and 26/36. Neither returns it every time: at 2-5 % coloured noise the
+equation rule drops a weak true term and the simulation rule adds a spurious one, and twice chose
+the whole library. The simulation score recovers more often, and the comparison's search ranks
+first under it, but switched to the default it fails where the equation error does not
+(measured by running the test suite with it, 5 of 748 tests fail): on a noise-free record of
+a random sparse cubic equation (one of the property test's examples: one term at half the
+linear force, modes at 10 and 20 Hz) it picked a wrong support, and on a one-mode record with a hidden quadratic stiffness (2 % noise) the diagnosis refuses the true
+effect, the windowed error moving from 0.0423 % to 0.0489 %: by half the record's noise-only
+windowed score (0.013 %), which a strict "must fall" cannot see. Until the
+simulation rule's tolerance reads the record's noise and integration floors: the equation error.
 """
 
 DEFAULT_TOLERANCE = (0.05, 1e-4)
