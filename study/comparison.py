@@ -981,9 +981,12 @@ def _rule_check_verdict(check: dict, context: dict) -> str:
             text += (" The default stays the equation-error tolerance on the random half split: "
                      "the windowed error reads the exact equation within twice the noise-only "
                      f"score on only {context['truth_within_twice_noise']} of "
-                     f"{context['datasets']} datasets here; the dynamic known-sparse recovery "
-                     "(`python -m study.recovery`, both splits) is the evidence a new default "
-                     "would need.")
+                     f"{context['datasets']} datasets here, and though the windowed error "
+                     "recovers known sparse supports more often on integrated records "
+                     "(`python -m study.recovery`, both splits), as the default it refuses a "
+                     "true hidden quadratic stiffness whose windowed error rises by half the "
+                     "record's noise-only score (the evidence: "
+                     "`nlrdm.nonlinear.selection.rules.DEFAULT_SELECT`).")
     return text
 
 
