@@ -24,12 +24,13 @@ its per-window static offsets, so ``p^2`` is no longer penalised); on the block 
 equation rule drops a weak true term and the simulation rule adds a spurious one, and twice chose
 the whole library. The simulation score recovers more often, and the comparison's search ranks
 first under it, but switched to the default it fails where the equation error does not
-(measured by running the test suite with it, 5 of 748 tests fail): on a noise-free record of
-a random sparse cubic equation (one of the property test's examples: one term at half the
-linear force, modes at 10 and 20 Hz) it picked a wrong support, and on a one-mode record with a hidden quadratic stiffness (2 % noise) the diagnosis refuses the true
-effect, the windowed error moving from 0.0423 % to 0.0489 %: by half the record's noise-only
-windowed score (0.013 %), which a strict "must fall" cannot see. Until the
-simulation rule's tolerance reads the record's noise and integration floors: the equation error.
+(measured by running the test suite with it: 5 of 748 tests fail). On a noise-free record of a
+random sparse cubic equation (one of the property test's examples: one term at half the linear
+force, modes at 10 and 20 Hz) it picked a wrong support; on a one-mode record with a hidden
+quadratic stiffness and 2 % noise the diagnosis refuses the true effect, the windowed error
+moving from 0.0423 % to 0.0489 %, by half the record's noise-only windowed score (0.013 %),
+which a strict "must fall" cannot see. Until the simulation rule's tolerance reads the record's
+noise and integration floors: the equation error.
 """
 
 DEFAULT_TOLERANCE = (0.05, 1e-4)
