@@ -8,7 +8,7 @@ from scipy.linalg import expm
 from nlrdm.errors import IntegrationError, OptionError
 from nlrdm.model.terms import encode, parse_term
 from nlrdm.simulation.rk4 import simulate_equation, simulate_equations_batch, simulate_modal
-from study.rigs.newmark import Springs, integrate_physical
+from study.rigs.newmark import Springs, _small_solve, _spring_solve, integrate_physical
 
 FS = 256.0
 DT = 1.0 / FS
@@ -157,6 +157,29 @@ def _physical_reference(M, C, K, springs, force, t):
     minv = np.linalg.inv(M)
     return ivp_reference(lambda x, v, f: minv @ (f - C @ v - K @ x - springs.force(x)), t, force,
                          np.zeros(2))
+
+
+def test_newmark_small_solve_matches_lapack_where_pivoting_is_needed():
+    # independent reference: numpy's LAPACK solve; the first matrix has a zero leading pivot
+    rng = np.random.default_rng(4)
+    for jac in (np.array([[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [3.0, 0.0, 1.0]]),
+                rng.normal(size=(2, 2)), rng.normal(size=(5, 5))):
+        rhs = rng.normal(size=jac.shape[0])
+        out = np.empty_like(rhs)
+        _small_solve(jac.copy(), rhs.copy(), out)
+        np.testing.assert_allclose(out, np.linalg.solve(jac, rhs), rtol=1e-12, atol=1e-14)
+
+
+def test_newmark_spring_newton_solves_its_equation_to_round_off():
+    # independent check: the returned d satisfies d + s g(d) = b, and g is g(d)
+    coeffs = np.array([[0.0, 1.0e3, 2.0e5, 5.0e7], [0.0, 2.0e3, -1.0e5, 3.0e7]])
+    s = np.array([[2e-4, 5e-5], [5e-5, 1e-4]])
+    b, d = np.array([3e-3, -2e-3]), np.zeros(2)
+    g, work = np.empty(2), np.empty((5, 2))
+    assert _spring_solve(s, coeffs, b, d, g, work)
+    polynomial = coeffs[:, 0] + d * (coeffs[:, 1] + d * (coeffs[:, 2] + d * coeffs[:, 3]))
+    np.testing.assert_allclose(g, polynomial, rtol=1e-14)
+    np.testing.assert_allclose(d + s @ g, b, rtol=0.0, atol=1e-15)
 
 
 def test_newmark_spring_force_enters_acceleration():
