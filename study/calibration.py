@@ -266,10 +266,13 @@ def calibration_specs(levels: Sequence[float] = LEVELS, noise: float = NOISE,
 
 
 def calibration_rows(quick: bool = False, lower_edge: float = 1.0) -> list[dict]:
-    """The calibration rows (the default level only if ``quick``; ``lower_edge``: see
-    :func:`calibration_row`)."""
-    return [calibration_row(spec, kind, lower_edge)
-            for spec, kind in calibration_specs((1.0,) if quick else LEVELS)]
+    """The calibration rows, in the order of :func:`calibration_specs` (the default level only
+    if ``quick``; ``lower_edge``: see :func:`calibration_row`)."""
+    return [calibration_row(spec, kind, lower_edge) for spec, kind in _specs(quick)]
+
+
+def _specs(quick: bool) -> list[tuple[DatasetSpec, str]]:
+    return calibration_specs((1.0,) if quick else LEVELS)
 
 
 def calibration_table(rows: Sequence[dict]) -> str:
@@ -353,8 +356,7 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
     rows = calibration_rows(quick)
     v = verdicts(rows)
     scored, good = v["scored"], v["calibrated"]
-    failed = [(DatasetSpec(rig=r["rig"], mode=r["mode"], noise=NOISE, seed=0, level=r["level"]),
-               r["kind"]) for r in v["measure"]]
+    failed = [spec for spec, row in zip(_specs(quick), rows) if row in v["measure"]]
     lowered = [{**calibration_row(spec, kind, LOWER_EDGE),
                 "round_off_sensitivity": round_off_sensitivity(spec, kind)}
                for spec, kind in failed]
