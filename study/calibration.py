@@ -26,9 +26,9 @@ that is miscalibrated from a projected truth that is not the truth:
   :meth:`~study.rigs.wing.WingRig.pylon_equation`) on the exact modal coordinates of the
   model's response, no band limit, no offsets: the simulation's own floor (RK4 on inputs and
   force sampled at the record's rate);
-* ``physical_windows``: the same truth on those coordinates band-limited by the record's
-  integration band, with the per-window offsets estimated: what the error measure itself
-  (band limit and offset estimate) costs a truth that is exact;
+* ``physical_windows``: the same truth on those coordinates band-limited by the error measure's
+  band (:func:`nlrdm.nonlinear.states.measure_band`), with the per-window offsets estimated:
+  what the error measure itself (band limit and offset estimate) costs a truth that is exact;
 * ``truth_exact``: the retained-mode truth on the exact coordinates of modes 1-5, no band limit,
   no offsets: what the projection on the retained modes costs, before any measurement.
 
@@ -49,7 +49,7 @@ from nlrdm.metrics import nmse
 from nlrdm.model.equation import ModalEquation
 from nlrdm.nonlinear.identify import shooting_data
 from nlrdm.nonlinear.selection.by_simulation import ShootingData
-from nlrdm.nonlinear.states import integration_band, modal_states
+from nlrdm.nonlinear.states import MEASURE_LOWER_EDGE, modal_states
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.simulation.models import simulate_mode
 from nlrdm.simulation.shooting import ShootingWindows
@@ -77,18 +77,21 @@ NOISE = 0.01
 CALIBRATED = 3.0
 """A record is calibrated when the truth scores at most this many times the noise alone."""
 
-LOWER_EDGE = 0.5
-"""Where the error measure fails an exact truth, the record is scored again with the lower edge
-of its integration band at this fraction of the default (20 % of the mode's frequency instead
-of 40 %): the way around that the report shows, ``identify --band`` for a user."""
+LOWER_EDGE = 1.0
+"""The contrast the section scores the wing's top-level records at: the error measure's states
+in the regression's own integration band (lower edge 40 % of the mode's frequency), as the
+measure was first built, against its own band
+(:data:`nlrdm.nonlinear.states.MEASURE_LOWER_EDGE`)."""
 
 
-def calibration_row(spec: DatasetSpec, kind: str | None = None, lower_edge: float = 1.0) -> dict:
+def calibration_row(spec: DatasetSpec, kind: str | None = None,
+                    lower_edge: float = MEASURE_LOWER_EDGE) -> dict:
     """Truth's windowed and whole-record simulation NMSE beside the noise-only NMSE of ``spec``.
 
     ``kind`` is the burst (``"chirp"`` or ``"sine"``; the study's default for the mode if None).
-    ``lower_edge`` scales the lower edge of the record's integration band (1: the default, 40 %
-    of the mode's frequency), for the modal states and hence for the error measure.
+    ``lower_edge`` is the lower edge of the error measure's band as a share of the record's
+    integration band's (:func:`nlrdm.nonlinear.states.measure_band`; 0.5, the default: 20 % of
+    the mode's frequency; 1: the regression's own band); the regression keeps its band.
     A record the rig cannot produce (the coupled replica diverges at the top level) gives a row
     with its reason in ``error`` and no scores.
     """
@@ -96,13 +99,11 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None, lower_edge: floa
     label = {"dataset": spec.name, "rig": spec.rig, "mode": spec.mode, "kind": kind,
              "level": spec.level}
     try:
-        dataset = make_dataset(spec, kind)
-        low, high = integration_band(dataset.record)
-        prepared = prepare(dataset, band_hz=(lower_edge * low, high))
+        prepared = prepare(make_dataset(spec, kind))
     except NlrdmError as error:
         return {**label, "windows": 0, "error": str(error)}
     dataset, states = prepared.dataset, prepared.states
-    data = shooting_data(dataset.record, states, prepared.problem)
+    data = shooting_data(dataset.record, states, prepared.problem, lower_edge=lower_edge)
     linear = dataset.truth_linear
     truth = equation_windows(data, dataset.truth, linear["c"], linear["k"])
     plain = equation_windows(data, dataset.truth, linear["c"], linear["k"], offset=False)
@@ -140,7 +141,7 @@ def physical_truth(spec: DatasetSpec, kind: str, prepared: Prepared,
     p3 = np.column_stack([p_all[:, col], p_all @ weights.T])
     v3 = np.column_stack([v_all[:, col], v_all @ weights.T])
     f = force @ modes.shapes_at_shakers[:, col]
-    band, dt = prepared.states.band_hz, data.dt
+    band, dt = data.band_hz, data.dt
 
     def shooting(p, v, mode):
         return replace(data, mode=mode, force=f, p_inputs=p, v_inputs=v, measured=p[:, mode - 1])
@@ -234,9 +235,9 @@ def decomposition(spec: DatasetSpec, kind: str) -> dict[str, float | None]:
 
 
 def clean_data(prepared: Prepared, data: ShootingData) -> ShootingData:
-    """``data`` of the noise-free twin record: same windows, same integration band."""
+    """``data`` of the noise-free twin record: same windows, same band."""
     dataset = prepared.dataset
-    clean = modal_states(dataset.clean, band_hz=prepared.states.band_hz, start=dataset.t1)
+    clean = modal_states(dataset.clean, band_hz=data.band_hz, start=dataset.t1)
     r = dataset.spec.mode - 1
     return replace(data, force=dataset.clean.force[:, r], p_inputs=clean.p, v_inputs=clean.v,
                    measured=clean.p_band[:, r])
@@ -265,7 +266,8 @@ def calibration_specs(levels: Sequence[float] = LEVELS, noise: float = NOISE,
             for rig in RIGS for mode in NONLINEAR_MODES for kind in KINDS for level in levels]
 
 
-def calibration_rows(quick: bool = False, lower_edge: float = 1.0) -> list[dict]:
+def calibration_rows(quick: bool = False,
+                     lower_edge: float = MEASURE_LOWER_EDGE) -> list[dict]:
     """The calibration rows, in the order of :func:`calibration_specs` (the default level only
     if ``quick``; ``lower_edge``: see :func:`calibration_row`)."""
     return [calibration_row(spec, kind, lower_edge) for spec, kind in _specs(quick)]
@@ -356,10 +358,11 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
     rows = calibration_rows(quick)
     v = verdicts(rows)
     scored, good = v["scored"], v["calibrated"]
-    failed = [spec for spec, row in zip(_specs(quick), rows) if row in v["measure"]]
+    top = [(spec, kind, row) for (spec, kind), row in zip(_specs(quick), rows)
+           if spec.rig == "wing" and spec.level == max(r["level"] for r in rows)]
     lowered = [{**calibration_row(spec, kind, LOWER_EDGE),
                 "round_off_sensitivity": round_off_sensitivity(spec, kind)}
-               for spec, kind in failed]
+               for spec, kind, _ in top]
     bad = [_label(r) for r in scored if r not in good]
     floor = [r["physical_exact"] / r["noise_windows"] for r in v["wing"]
              if r.get("physical_exact") is not None]
@@ -371,14 +374,17 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         "against noise-free band-limited displacement). The default windowed error estimates "
         "each window's static offsets (the simulated mode's and those of every mode a term "
         "takes a displacement of): a quadratic stiffness holds each `p_j` off zero, "
-        "accelerometers do not see it and the integration band removes it from the measured "
+        "accelerometers do not see it and the band removes it from the measured "
         "state, the initial condition and the inputs; the window is then integrated from a state "
         "consistent with the offsets and compared like with like. `no offset` is the error from "
         "the band-limited measured state, as first built. `truth over modes 1-5` (wing) is the "
         "rig's truth projected on five modes instead of the retained three, with the measured "
         "modes 4-5 as inputs. The whole-record column integrates the exact equation from rest "
         "over the record (the paper's simulation): a chirp taking a hardening mode up its "
-        "backbone drifts in phase, so even the truth scores tens of percent there.", "",
+        "backbone drifts in phase, so even the truth scores tens of percent there. The windowed "
+        "error takes its states in its own band: from half the integration band's lower edge "
+        f"({MEASURE_LOWER_EDGE:g}x, 20 % of the mode's frequency) to its upper edge (why: "
+        "after the table).", "",
         "The replica's truth is Eq. 15 itself. The wing is a finite-element model, and its "
         "modal truth is the pylon force projected on the retained modes 1-3: what the pylons "
         "do through every other mode (modes 4-5, the higher and the rigid-body modes, which the "
@@ -390,7 +396,7 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         "other modes give), on the exact modal coordinates of the model's response, with no "
         "band limit and no offset: the simulation's own floor (RK4 on inputs and force sampled "
         "at the record's rate). `physical truth, windows`: the same "
-        "truth on those coordinates band-limited by the record's integration band, with the "
+        "truth on those coordinates band-limited by the measure's band, with the "
         "offsets estimated as above: what the error measure itself costs an exact truth "
         "(`physical ratio`: over the noise only). `truth, exact coordinates`: the projected "
         "truth on the exact coordinates of modes 1-5, no band limit, no offset: what the "
@@ -425,13 +431,13 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         + "Where the physical truth itself is not calibrated, the error measure fails an exact "
         "truth: "
         + ("; ".join(_label(r, "physical_windows") for r in v["measure"]) if v["measure"]
-           else "nowhere") + ". " + _lower_edge_text(v["measure"], lowered)
+           else "nowhere") + ". " + _lower_edge_text([row for *_, row in top], lowered)
         + "`python -m study.calibration --decompose MODE KIND LEVEL` "
         "scores one wing record's truths step by step from this ideal chain to the real one "
         "(the band limit without offsets, the exact part below the band put back, or a "
         "quadratic drift per window of it, the five-mode truth, the "
         "pseudo-inverse of the exact sensor displacements, the noise-free record); "
-        f"`--lower-edge {LOWER_EDGE:g}` scores every record with the lower edge moved.", ""])
+        f"`--lower-edge {LOWER_EDGE:g}` scores every record in the regression's band.", ""])
     return text, {"rows": rows, "calibrated": len(good), "records": len(scored),
                   "measure_calibrated": len(v["measure_calibrated"]),
                   "wing_records": len(v["wing"]),
@@ -439,31 +445,36 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
                   "lower_edge": {"factor": LOWER_EDGE, "rows": lowered}}
 
 
-def _lower_edge_text(failed: Sequence[dict], lowered: Sequence[dict]) -> str:
-    """What the lower band edge does to the records whose exact truth the measure fails."""
-    if not failed:
+def _lower_edge_text(rows: Sequence[dict], lowered: Sequence[dict]) -> str:
+    """Why the error measure has its own band: the wing's top-level records (``rows``) against the
+    same records scored in the regression's band (``lowered``)."""
+    if not rows:
         return ""
+    pairs = [(r, low) for r, low in zip(rows, lowered) if "error" not in r and "error" not in low]
     cases = "; ".join(
-        f"{r['rig']} mode {r['mode']} {r['kind']} level {r['level']:g}: physical truth "
-        f"{_number(r['physical_windows'] / r['noise_windows'])}x -> "
-        + ("no record" if "error" in low else
-           f"{_number(low['physical_windows'] / low['noise_windows'])}x the noise, whose own "
-           f"score rises from {_number(r['noise_windows'])} % to {_number(low['noise_windows'])} %"
-           f" (projected truth {_number(low['truth_windows'] / low['noise_windows'])}x); a "
-           f"1e-12 change of its force moves the rig's response by "
-           f"{_number(low['round_off_sensitivity'])} of its peak")
-        for r, low in zip(failed, lowered))
-    return ("What fails there is the band, not the offsets: the quadratic pylon force puts "
-            "content below the band's lower edge (40 % of the mode's frequency) into every "
-            "coordinate, and it varies within a window, so neither a constant offset nor a "
-            "quadratic drift per window fitted to the exact part below the band stands in for it "
-            "(`--decompose`), while putting that part back brings the exact truth down to the "
-            "simulation's own floor (its score on the exact coordinates). The way "
-            f"around is a lower edge: at {LOWER_EDGE:g}x the default (`identify --band LO HI` "
-            f"for a user), {cases}. The price is a coarser resolution. Where a 1e-12 change of "
-            "the force moves the response by more than round-off (~1e-9), the rig's response at "
-            "that level depends sensitively on its input, so the record's "
-            "numbers differ between machines and builds, though each is a valid test. ")
+        f"mode {r['mode']} {r['kind']}: physical truth "
+        f"{_number(low['physical_windows'] / low['noise_windows'])}x the noise in the "
+        f"regression's band, {_number(r['physical_windows'] / r['noise_windows'])}x in the "
+        f"measure's (projected truth {_number(low['truth_windows'] / low['noise_windows'])}x, "
+        f"{_number(r['truth_windows'] / r['noise_windows'])}x); a 1e-12 change of its force "
+        f"moves the rig's response by {_number(low['round_off_sensitivity'])} of its peak"
+        for r, low in pairs)
+    resolution = np.median([r["noise_windows"] / low["noise_windows"] for r, low in pairs])
+    return ("Why its own band: the quadratic pylon force puts content below the integration "
+            "band's lower edge (40 % of the mode's frequency) into every coordinate, and it "
+            "varies within a window, so neither a constant offset nor a quadratic drift per "
+            "window fitted to the exact part below the band stands in for it (`--decompose`), "
+            "while putting that part back brings the exact truth down to the simulation's own "
+            "floor (its score on the exact coordinates). The regression needs no such content "
+            "(one filter on every side of Eq. 10 keeps it exact); the simulation carries it, so "
+            "the measure keeps it. On the wing's top level, where it matters most, scored in "
+            f"the regression's band instead (`--lower-edge {LOWER_EDGE:g}`, the measure as first "
+            f"built): {cases}. The price is a coarser resolution: the noise alone scores "
+            f"{resolution:.3g}x higher in the measure's band (median of these records), as the "
+            "integration amplifies the noise at low frequencies. Where a 1e-12 change of the "
+            "force moves the response by more than round-off (~1e-9), the rig's response at "
+            "that level depends sensitively on its input, so the record's numbers differ "
+            "between machines and builds, though each is a valid test. ")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -474,8 +485,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--decompose", nargs=3, metavar=("MODE", "KIND", "LEVEL"),
                         help="one wing record's truth step by step, ideal chain to real chain")
-    parser.add_argument("--lower-edge", type=float, default=1.0, metavar="FACTOR",
-                        help="lower edge of every record's integration band, x the default")
+    parser.add_argument("--lower-edge", type=float, default=MEASURE_LOWER_EDGE, metavar="FACTOR",
+                        help="lower edge of the error measure's band, x the integration band's "
+                             "(default %(default)g; 1: the regression's own band)")
     args = parser.parse_args(argv)
     if args.decompose:
         mode, kind, level = int(args.decompose[0]), args.decompose[1], float(args.decompose[2])

@@ -653,7 +653,7 @@ def noise_only_windows(prepared: Prepared, data: ShootingData) -> float:
     """NMSE (%) of the noisy against the noise-free displacement on the windows' scored samples:
     what the measurement noise alone gives the windowed simulation error."""
     dataset = prepared.dataset
-    clean = modal_states(dataset.clean, band_hz=prepared.states.band_hz, start=dataset.t1)
+    clean = modal_states(dataset.clean, band_hz=data.band_hz, start=dataset.t1)
     return noise_only_nmse(data, clean.p_band[:, dataset.spec.mode - 1])
 
 

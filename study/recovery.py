@@ -108,7 +108,7 @@ def noise_only(system: DynamicSystem, noise: float, seed: int, coloured: bool,
     states = modal_states(noisy, band)
     terms = candidate_terms(noisy, states, "quadratic+cubic", (), (1, 2), seed, split=split)
     data = shooting_data(noisy, states, regression_problem(noisy, states, terms, seed, split))
-    return noise_only_nmse(data, modal_states(clean, band).p_band[:, 0])
+    return noise_only_nmse(data, modal_states(clean, data.band_hz).p_band[:, 0])
 
 
 FACTORS = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)

@@ -24,9 +24,17 @@ def test_replica_truth_scores_within_three_times_the_noise_in_windows_not_on_the
 
 
 def test_wing_offsets_bring_the_truth_near_the_noise_where_the_band_limited_start_did_not():
-    row = calibration_row(DatasetSpec(rig="wing", mode=1, noise=0.01, seed=0, level=0.2), "sine")
+    """In the regression's band (lower edge 1x) the band-limited start fails the truth by more
+    than 5x the noise and the offsets bring it within 3x; in the measure's own band (the
+    default) the truth is within 3x with the offsets and the start alone loses less."""
+    spec = DatasetSpec(rig="wing", mode=1, noise=0.01, seed=0, level=0.2)
+    regression_band, row = calibration_row(spec, "sine", 1.0), calibration_row(spec, "sine")
+    assert regression_band["truth_windows"] <= 3.0 * regression_band["noise_windows"]
+    assert regression_band["truth_windows_no_offset"] > 5.0 * regression_band["noise_windows"]
     assert row["truth_windows"] <= 3.0 * row["noise_windows"]
-    assert row["truth_windows_no_offset"] > 5.0 * row["noise_windows"]
+    assert row["truth_windows"] < row["truth_windows_no_offset"]
+    assert (row["truth_windows_no_offset"] / row["noise_windows"]
+            < regression_band["truth_windows_no_offset"] / regression_band["noise_windows"])
     assert row["truth5_windows"] is not None
     assert "| wing | 1 | sine | 0.2 |" in calibration_table([row])
 
@@ -66,7 +74,7 @@ def test_wing_high_level_physical_truth_scores_within_the_noise_the_projected_tr
     noise = steps["noise_windows"]
     assert steps["physical_exact"] < 0.2 * noise
     assert steps["physical_windows"] <= 3.0 * noise
-    assert steps["physical_band_no_offset"] > 100.0 * noise
+    assert steps["physical_band_no_offset"] > 20.0 * noise
     assert steps["physical_band_exact_below"] < 0.2 * noise
     assert steps["truth_windows"] > 10.0 * noise
     assert steps["truth_exact"] > 10.0 * noise
@@ -87,14 +95,14 @@ def test_window_polynomials_reproduce_a_quadratic_in_each_window_and_not_a_cubic
     assert np.max(np.abs(fit[:40, 1] - x[:40, 1])) > 1e-3
 
 
-def test_a_lower_band_edge_raises_the_noise_floor_and_calibrates_the_physical_truth():
-    """Wing mode 3, sine burst at 10x the default level: through the default band the measure
-    fails even the physical truth; with the band's lower edge at half the default it is within
-    3x the noise, whose own score rises (more low-frequency noise is integrated). The rig's
-    response there moves by far more than round-off when the force changes by 1e-12, where the
-    default level's does not."""
+def test_the_measures_own_band_calibrates_the_physical_truth_the_regressions_band_fails():
+    """Wing mode 3, sine burst at 10x the default level: in the regression's band (lower edge
+    1x) the measure fails even the physical truth; in its own band (lower edge at half the
+    integration band's, the default) it is within 3x the noise, whose own score rises (more
+    low-frequency noise is integrated). The rig's response there moves by far more than
+    round-off when the force changes by 1e-12, where the default level's does not."""
     spec = DatasetSpec(rig="wing", mode=3, noise=0.01, seed=0, level=10.0)
-    default, lowered = calibration_row(spec, "sine"), calibration_row(spec, "sine", 0.5)
+    default, lowered = calibration_row(spec, "sine", 1.0), calibration_row(spec, "sine")
     assert default["physical_windows"] > 10.0 * default["noise_windows"]
     assert lowered["physical_windows"] <= 3.0 * lowered["noise_windows"]
     assert lowered["noise_windows"] > 3.0 * default["noise_windows"]

@@ -6,8 +6,8 @@ import pytest
 from nlrdm.errors import OptionError, RecordError
 from nlrdm.linear.signals import burst_sine
 from nlrdm.model.terms import encode, parse_term
-from nlrdm.nonlinear.identify import identify
-from nlrdm.nonlinear.states import modal_states, responding_modes
+from nlrdm.nonlinear.identify import identify, regression_problem, shooting_data
+from nlrdm.nonlinear.states import measure_band, modal_states, responding_modes, states_in_band
 from nlrdm.records import ModalRecord
 from nlrdm.simulation.rk4 import simulate_modal
 
@@ -167,3 +167,32 @@ def test_balanced_levels_weigh_each_record_the_same_and_keep_the_exact_equation(
     first, second = found.problem.y[:sizes[0]], found.problem.y[sizes[0]:]
     np.testing.assert_allclose([np.sqrt(np.mean(first**2)), np.sqrt(np.mean(second**2))], 1.0,
                                rtol=1e-12)
+
+
+def test_measure_band_halves_the_lower_edge_clamped_to_what_the_record_resolves():
+    record = _record(with_states=False)  # 20 s: resolves 10 periods down to 0.5 Hz
+    assert measure_band(record, (6.0, 60.0)) == (3.0, 60.0)
+    assert measure_band(record, (6.0, 60.0), 1.0) == (6.0, 60.0)
+    assert measure_band(record, (0.8, 60.0)) == pytest.approx((0.5, 60.0))
+    assert measure_band(record, (0.3, 60.0)) == (0.3, 60.0)  # never above the integration band's
+    with pytest.raises(OptionError, match="must be positive"):
+        measure_band(record, (6.0, 60.0), 0.0)
+
+
+def test_shooting_data_takes_its_states_in_the_measure_band_over_the_fitted_window():
+    """Independent reference: the modal states integrated afresh in the measure's band; the
+    windows are those of the fitted window, whatever the band."""
+    record = _record(with_states=False, noise=0.005)
+    states = modal_states(record)
+    problem = regression_problem(record, states, [parse_term(n) for n in NAMES], 0)
+    data = shooting_data(record, states, problem)
+    band = measure_band(record, states.band_hz)
+    assert data.band_hz == band and band[0] == pytest.approx(0.5 * states.band_hz[0])
+    reference = modal_states(record, band)
+    np.testing.assert_array_equal(data.measured, reference.p_band[:, 0])
+    np.testing.assert_array_equal(data.p_inputs, reference.p)
+    same = states_in_band(record, states, band)
+    np.testing.assert_array_equal(same.window, states.window)
+    in_regression_band = shooting_data(record, states, problem, lower_edge=1.0)
+    np.testing.assert_array_equal(in_regression_band.measured, states.p_band[:, 0])
+    np.testing.assert_array_equal(in_regression_band.windows.start, data.windows.start)

@@ -29,11 +29,14 @@ from nlrdm.nonlinear.selection.by_simulation import (
 from nlrdm.nonlinear.selection.exhaustive import SearchResult, exhaustive_search
 from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS, describe_rule
 from nlrdm.nonlinear.states import (
+    MEASURE_LOWER_EDGE,
     ModalStates,
     dominant_frequency,
     integration_band,
+    measure_band,
     modal_states,
     responding_modes,
+    states_in_band,
 )
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.records import ModalRecord, check_modes
@@ -218,20 +221,24 @@ def search_structure(problem: RegressionProblem, data: ShootingData | None = Non
 
 
 def shooting_data(record: ModalRecord, states: ModalStates, problem: RegressionProblem,
-                  cycles: float = DEFAULT_CYCLES) -> ShootingData:
+                  cycles: float = DEFAULT_CYCLES,
+                  lower_edge: float = MEASURE_LOWER_EDGE) -> ShootingData:
     """Validation windows of ``cycles`` periods of the mode over the fitted samples.
 
     The period is that of the largest spectral peak of the mode's displacement in the window;
-    the windows start from the measured state and are scored on the validation samples.
+    the windows start from the measured state and are scored on the validation samples. The
+    measured states are those of the error's own band (:func:`measure_band`: the integration
+    band with its lower edge scaled by ``lower_edge``).
     """
     r = record.mode - 1
     rows = np.flatnonzero(states.window)
     freq = dominant_frequency(states.p_band[rows, r], record.dt)
     windows = shooting_windows(record.t.size, rows, rows[problem.valid],
                                window_length(freq, record.dt, cycles))
+    measured = states_in_band(record, states, measure_band(record, states.band_hz, lower_edge))
     return ShootingData(mass=float(record.mass[r]), mode=record.mode, force=record.force[:, r],
-                        p_inputs=states.p, v_inputs=states.v, measured=states.p_band[:, r],
-                        windows=windows, dt=record.dt)
+                        p_inputs=measured.p, v_inputs=measured.v, measured=measured.p_band[:, r],
+                        windows=windows, dt=record.dt, band_hz=measured.band_hz)
 
 
 def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic",

@@ -10,13 +10,19 @@ import numpy as np
 
 from nlrdm.errors import OptionError
 from nlrdm.nonlinear.transform import band_limit, integrate_fd, response_window
-from nlrdm.records import ModalRecord, check_band
+from nlrdm.records import MIN_BAND_CYCLES, ModalRecord, check_band
 
 #: The excitation has ended once the appropriated mode's modal force stays below this share of
 #: its peak (well above a load cell's noise, a few percent of the ramp-down's last second).
 FREE_DECAY_THRESHOLD = 0.05
 #: Fewest periods of the mode a free decay must hold to be fitted.
 MIN_DECAY_CYCLES = 10.0
+#: Lower edge of the windowed simulation error's band, as a share of the integration band's: a
+#: quadratic stiffness puts slowly varying content below the integration band into every mode
+#: (the difference of the response's frequencies), which the simulation carries and a window's
+#: constant offset cannot stand in for. The regression keeps its own band; the measure compares
+#: like with like down to half its lower edge (20 % of the mode's frequency by default).
+MEASURE_LOWER_EDGE = 0.5
 
 
 @dataclass(frozen=True)
@@ -88,18 +94,41 @@ def modal_states(record: ModalRecord, band_hz: tuple[float, float] | None = None
     """
     band = band_hz or integration_band(record)
     check_band(record, band)
-    dt = record.t[1] - record.t[0]
-    if record.disp is not None and record.vel is not None:
-        p, v = record.disp, record.vel
-        p_band, v_band = band_limit(p, dt, band), band_limit(v, dt, band)
-    else:
-        v, p = integrate_fd(record.accel, dt, band)
-        p_band, v_band = p, v
+    p, v, p_band, v_band = _integrated(record, band)
     own = np.abs(p_band[:, record.mode - 1])
     if start is None:
         start = record.t[int(np.argmax(own >= 0.5 * own.max()))]
     return ModalStates(p=p, v=v, p_band=p_band, v_band=v_band,
                        window=response_window(own, record.t, start, stop=stop), band_hz=band)
+
+
+def _integrated(record: ModalRecord, band: tuple[float, float]) -> tuple[np.ndarray, ...]:
+    """``p``, ``v``, ``p_band``, ``v_band`` of :class:`ModalStates` in ``band`` (Hz)."""
+    dt = record.t[1] - record.t[0]
+    if record.disp is not None and record.vel is not None:
+        p, v = record.disp, record.vel
+        return p, v, band_limit(p, dt, band), band_limit(v, dt, band)
+    v, p = integrate_fd(record.accel, dt, band)
+    return p, v, p, v
+
+
+def measure_band(record: ModalRecord, band_hz: tuple[float, float],
+                 lower_edge: float = MEASURE_LOWER_EDGE) -> tuple[float, float]:
+    """Band (Hz) of the windowed simulation error's states: the integration band ``band_hz`` with
+    its lower edge scaled by ``lower_edge``, no lower than the record's length resolves
+    (:data:`nlrdm.records.MIN_BAND_CYCLES` periods) nor above the integration band's own."""
+    low, high = band_hz
+    if not lower_edge > 0.0:
+        raise OptionError(f"measure band lower edge factor {lower_edge} must be positive")
+    duration = record.t[-1] - record.t[0] + (record.t[1] - record.t[0])
+    return (max(lower_edge * low, min(low, MIN_BAND_CYCLES / duration)), high)
+
+
+def states_in_band(record: ModalRecord, states: ModalStates,
+                   band_hz: tuple[float, float]) -> ModalStates:
+    """The record's modal states in another band (Hz), over the same fitted window as ``states``."""
+    check_band(record, band_hz)
+    return ModalStates(*_integrated(record, band_hz), window=states.window, band_hz=band_hz)
 
 
 def free_decay_start(record: ModalRecord, threshold: float = FREE_DECAY_THRESHOLD) -> float:

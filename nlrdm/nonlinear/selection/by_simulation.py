@@ -48,6 +48,9 @@ class ShootingData:
         Validation windows, in the record's sample indices.
     dt : float
         Sample interval (s).
+    band_hz : (float, float)
+        Band (Hz) of the measured states (:func:`nlrdm.nonlinear.states.measure_band`): a
+        noise-free reference must be taken in the same band.
     """
 
     mass: float
@@ -58,17 +61,20 @@ class ShootingData:
     measured: np.ndarray
     windows: ShootingWindows
     dt: float
+    band_hz: tuple[float, float]
 
 
 def joined_data(parts: Sequence[ShootingData]) -> ShootingData:
-    """Several records' shooting data laid end to end (windows never cross a record's end)."""
+    """Several records' shooting data laid end to end (windows never cross a record's end; the
+    band is the first record's)."""
     first = parts[0]
     return ShootingData(mass=first.mass, mode=first.mode,
                         force=np.concatenate([d.force for d in parts]),
                         p_inputs=np.vstack([d.p_inputs for d in parts]),
                         v_inputs=np.vstack([d.v_inputs for d in parts]),
                         measured=np.concatenate([d.measured for d in parts]),
-                        windows=ShootingWindows.joined([d.windows for d in parts]), dt=first.dt)
+                        windows=ShootingWindows.joined([d.windows for d in parts]), dt=first.dt,
+                        band_hz=first.band_hz)
 
 
 def models_errors(data: ShootingData, names: Sequence[str], c: np.ndarray, k: np.ndarray,
