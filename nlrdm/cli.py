@@ -22,7 +22,7 @@ import numpy as np
 from nlrdm.errors import NlrdmError, OptionError, RecordError
 from nlrdm.io.read import read_json, read_record
 from nlrdm.io.write import guard_output, json_text, plan_outputs, staged_folder, write_json
-from nlrdm.model.settings import DEFAULT_SEED
+from nlrdm.model.settings import DEFAULT_SEED, MEASURE_EDGE
 from nlrdm.nonlinear.library import EFFECTS, LIBRARIES
 from nlrdm.nonlinear.regression import SPLITS
 from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS
@@ -87,6 +87,9 @@ def _parser() -> argparse.ArgumentParser:
     identify.add_argument("--select", default=DEFAULT_SELECT, choices=SELECTS,
                           help="score the model size is chosen by: equation error or windowed "
                                "simulation error (default: %(default)s)")
+    identify.add_argument("--measure-edge", type=float, default=MEASURE_EDGE, metavar="FACTOR",
+                          help="lower edge of the windowed simulation error's band, x the "
+                               "integration band's (default %(default)g; 1: the regression's band)")
     _add_record_options(identify)
     identify.add_argument("--out", help="save the identified equation (JSON) here")
     identify.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -301,7 +304,8 @@ def _identify(args: argparse.Namespace) -> str:
         start = max(free_decay_start(record) for record in records)
     result = identify(records, library=args.library, add=args.add, modes=args.modes,
                       seed=args.seed, band_hz=tuple(args.band) if args.band else None,
-                      split=args.split, select=args.select, start=start, stop=stop)
+                      split=args.split, select=args.select, start=start, stop=stop,
+                      measure_edge=args.measure_edge)
     for path, record in zip(args.records, records) if args.window is None else ():
         _warn_if_ringing(path, record)  # after the checks: a refusal stays one line
     payload = _identification_payload(result)

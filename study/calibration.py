@@ -47,9 +47,10 @@ import numpy as np
 from nlrdm.errors import IntegrationError, NlrdmError
 from nlrdm.metrics import nmse
 from nlrdm.model.equation import ModalEquation
+from nlrdm.model.settings import MEASURE_EDGE
 from nlrdm.nonlinear.identify import shooting_data
 from nlrdm.nonlinear.selection.by_simulation import ShootingData
-from nlrdm.nonlinear.states import MEASURE_LOWER_EDGE, modal_states
+from nlrdm.nonlinear.states import modal_states
 from nlrdm.nonlinear.transform import band_limit
 from nlrdm.simulation.models import simulate_mode
 from nlrdm.simulation.shooting import ShootingWindows
@@ -81,11 +82,11 @@ LOWER_EDGE = 1.0
 """The contrast the section scores the wing's top-level records at: the error measure's states
 in the regression's own integration band (lower edge 40 % of the mode's frequency), as the
 measure was first built, against its own band
-(:data:`nlrdm.nonlinear.states.MEASURE_LOWER_EDGE`)."""
+(:data:`nlrdm.model.settings.MEASURE_EDGE`)."""
 
 
 def calibration_row(spec: DatasetSpec, kind: str | None = None,
-                    lower_edge: float = MEASURE_LOWER_EDGE) -> dict:
+                    lower_edge: float = MEASURE_EDGE) -> dict:
     """Truth's windowed and whole-record simulation NMSE beside the noise-only NMSE of ``spec``.
 
     ``kind`` is the burst (``"chirp"`` or ``"sine"``; the study's default for the mode if None).
@@ -267,7 +268,7 @@ def calibration_specs(levels: Sequence[float] = LEVELS, noise: float = NOISE,
 
 
 def calibration_rows(quick: bool = False,
-                     lower_edge: float = MEASURE_LOWER_EDGE) -> list[dict]:
+                     lower_edge: float = MEASURE_EDGE) -> list[dict]:
     """The calibration rows, in the order of :func:`calibration_specs` (the default level only
     if ``quick``; ``lower_edge``: see :func:`calibration_row`)."""
     return [calibration_row(spec, kind, lower_edge) for spec, kind in _specs(quick)]
@@ -383,7 +384,7 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         "over the record (the paper's simulation): a chirp taking a hardening mode up its "
         "backbone drifts in phase, so even the truth scores tens of percent there. The windowed "
         "error takes its states in its own band: from half the integration band's lower edge "
-        f"({MEASURE_LOWER_EDGE:g}x, 20 % of the mode's frequency) to its upper edge (why: "
+        f"({MEASURE_EDGE:g}x, 20 % of the mode's frequency) to its upper edge (why: "
         "after the table).", "",
         "The replica's truth is Eq. 15 itself. The wing is a finite-element model, and its "
         "modal truth is the pylon force projected on the retained modes 1-3: what the pylons "
@@ -485,7 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--decompose", nargs=3, metavar=("MODE", "KIND", "LEVEL"),
                         help="one wing record's truth step by step, ideal chain to real chain")
-    parser.add_argument("--lower-edge", type=float, default=MEASURE_LOWER_EDGE, metavar="FACTOR",
+    parser.add_argument("--lower-edge", "--measure-edge", type=float, default=MEASURE_EDGE,
+                        metavar="FACTOR",
                         help="lower edge of the error measure's band, x the integration band's "
                              "(default %(default)g; 1: the regression's own band)")
     args = parser.parse_args(argv)

@@ -12,7 +12,7 @@ whose windowed NMSE is within the record's noise-only windowed NMSE (:data:`stud
 times it) of the front's best (``"simulation_noise"``, the resolution of the comparison's resolved
 ranking as a tolerance). A case counts when the chosen terms are exactly the true ones.
 
-``python -m study.recovery [--quick]``.
+``python -m study.recovery [--quick] [--split random|blocks] [--measure-edge FACTOR]``.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nlrdm.linear.signals import burst_sine
+from nlrdm.model.settings import MEASURE_EDGE
 from nlrdm.model.terms import encode, parse_term
 from nlrdm.nonlinear.identify import candidate_terms, identify, regression_problem, shooting_data
 from nlrdm.nonlinear.selection.rules import choose_model
@@ -99,15 +100,17 @@ RULES = ("equation", "simulation", "simulation_noise")
 
 
 def noise_only(system: DynamicSystem, noise: float, seed: int, coloured: bool,
-               split: str = "random") -> float:
+               split: str = "random", measure_edge: float = MEASURE_EDGE) -> float:
     """Noise-only windowed NMSE (%) of the record: noisy against noise-free band-limited
-    displacement on the validation windows :func:`~nlrdm.nonlinear.identify.identify` scores."""
+    displacement on the validation windows :func:`~nlrdm.nonlinear.identify.identify` scores
+    (in the error's band, ``measure_edge``: :func:`nlrdm.nonlinear.states.measure_band`)."""
     noisy = dynamic_record(system, noise, seed, coloured)
     clean = dynamic_record(system, 0.0, seed, coloured)
     band = integration_band(noisy)
     states = modal_states(noisy, band)
     terms = candidate_terms(noisy, states, "quadratic+cubic", (), (1, 2), seed, split=split)
-    data = shooting_data(noisy, states, regression_problem(noisy, states, terms, seed, split))
+    data = shooting_data(noisy, states, regression_problem(noisy, states, terms, seed, split),
+                         lower_edge=measure_edge)
     return noise_only_nmse(data, modal_states(clean, data.band_hz).p_band[:, 0])
 
 
@@ -116,8 +119,10 @@ FACTORS = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
 
 def run_recovery(noises: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05),
-                 seeds: tuple[int, ...] = (0, 1, 2), split: str = "random") -> dict:
-    """Fraction of cases each rule of :data:`RULES` returns the true support (white, coloured).
+                 seeds: tuple[int, ...] = (0, 1, 2), split: str = "random",
+                 measure_edge: float = MEASURE_EDGE) -> dict:
+    """Fraction of cases each rule of :data:`RULES` returns the true support (white, coloured),
+    the windowed error in its band at ``measure_edge`` (:func:`nlrdm.nonlinear.states.measure_band`).
 
     Also ``factor_rates``: the noise-relative rule replayed at every factor of :data:`FACTORS`
     (:func:`factor_rates`), and ``fronts``, every case's front with its windowed errors.
@@ -131,12 +136,13 @@ def run_recovery(noises: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05),
                 for colour in (False, True):
                     result = identify(dynamic_record(system, noise, seed, colour),
                                       library="quadratic+cubic", modes=(1, 2), seed=seed,
-                                      select="simulation", split=split)
+                                      select="simulation", split=split,
+                                      measure_edge=measure_edge)
                     front = [{"size": b.size, "terms": list(b.terms), "nmse_equation": b.nmse,
                               "nmse_simulation_windowed": e}
                              for b, e in zip(result.search.best_per_size,
                                              result.search.front_simulation)]
-                    floor = noise_only(system, noise, seed, colour, split)
+                    floor = noise_only(system, noise, seed, colour, split, measure_edge)
                     fronts.append({"system": system.name, "noise": noise, "seed": seed,
                                    "coloured": colour, "truth": sorted(system.shares),
                                    "noise_windows": floor, "front": front})
@@ -173,13 +179,16 @@ def factor_rates(fronts: list[dict], factors: tuple[float, ...]) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m study.recovery [--quick]``: the rates as JSON."""
+    """``python -m study.recovery [--quick] [--split S] [--measure-edge FACTOR]``: the rates as
+    JSON."""
     parser = argparse.ArgumentParser(prog="python -m study.recovery")
     parser.add_argument("--quick", action="store_true", help="one noise level, one seed")
     parser.add_argument("--split", choices=("random", "blocks"), default="random")
+    parser.add_argument("--measure-edge", type=float, default=MEASURE_EDGE, metavar="FACTOR",
+                        help="lower edge of the windowed error's band, x the integration band's")
     args = parser.parse_args(argv)
-    result = (run_recovery((0.01,), (0,), args.split) if args.quick
-              else run_recovery(split=args.split))
+    result = (run_recovery((0.01,), (0,), args.split, args.measure_edge) if args.quick
+              else run_recovery(split=args.split, measure_edge=args.measure_edge))
     print(json.dumps(result, indent=1))
     return 0
 

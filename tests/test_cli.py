@@ -13,6 +13,7 @@ from nlrdm.cli import main
 from nlrdm.io.read import read_record
 from nlrdm.io.write import write_modal
 from nlrdm.linear.signals import burst_sine
+from nlrdm.model.settings import MEASURE_EDGE
 from nlrdm.model.terms import encode, parse_term
 from nlrdm.nonlinear.identify import identify
 from nlrdm.records import ModalRecord
@@ -51,6 +52,7 @@ def test_identify_json_has_the_design_keys(modal_record, capsys, tmp_path):
     assert [b["size"] for b in printed["search"]["best_per_size"]] == [0, 1, 2, 3, 4]
     assert printed["search"].pop("seconds") >= 0.0  # timings on the console, not in the file
     assert json.loads(out.read_text()) == printed
+    assert printed["measure_edge"] == MEASURE_EDGE
     assert "p1^3" in printed["terms"]
     np.testing.assert_allclose(printed["k"], 2.0 * (2 * np.pi * 14.45) ** 2, rtol=0.01)
 
@@ -83,6 +85,8 @@ def test_model_files_of_two_processes_are_byte_identical(modal_record, tmp_path)
     (["identify", "{record}", "--mode", "9"], "outside"),
     (["identify", "{record}", "--modes", "2"], "must include"),
     (["identify", "{record}", "--out", "{record}"], "input"),
+    (["identify", "{record}", "--modes", "1,2", "--measure-edge", "0"], "must be positive"),
+    (["identify", "{record}", "--modes", "1,2", "--measure-edge", "nan"], "must be positive"),
 ])
 def test_user_mistakes_give_one_line_and_exit_2(argv, message, modal_record, capsys):
     before = modal_record.read_bytes()

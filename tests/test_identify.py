@@ -157,6 +157,33 @@ def test_split_and_select_are_saved_with_the_model_and_read_back():
         Settings.from_dict({**data, "split": "halves"})
 
 
+def test_measure_edge_scores_the_windows_in_its_band_and_is_saved_with_the_model():
+    """The chosen model's windowed error is the one its shooting data in that band give (an
+    independent rebuild of the windows), saved and read back; a bad factor is refused by name."""
+    from nlrdm.model.settings import MEASURE_EDGE, Settings
+    from nlrdm.nonlinear.selection.by_simulation import models_errors
+
+    record = _record(with_states=False, noise=0.005)
+    for edge in (MEASURE_EDGE, 1.0):
+        result = identify(record, modes=(1, 2), measure_edge=edge)
+        equation = result.equation
+        states = modal_states(record, equation.settings.band_hz)
+        data = shooting_data(record, states, result.problem, lower_edge=edge)
+        names = list(equation.terms)
+        rebuilt = models_errors(data, names, np.array([equation.c]), np.array([equation.k]),
+                                np.array([[equation.terms[n] for n in names]]))
+        assert equation.validation["simulation_windows"] == pytest.approx(rebuilt.nmse[0],
+                                                                          rel=1e-9)
+        assert equation.settings.measure_edge == edge
+        assert Settings.from_dict(equation.settings.to_dict()) == equation.settings
+    old = {k: v for k, v in equation.settings.to_dict().items() if k != "measure_edge"}
+    assert Settings.from_dict(old).measure_edge == MEASURE_EDGE
+    with pytest.raises(RecordError, match="'measure_edge'"):
+        Settings.from_dict({**old, "measure_edge": -1.0})
+    with pytest.raises(OptionError, match="must be positive"):
+        identify(record, modes=(1, 2), measure_edge=0.0)
+
+
 def test_balanced_levels_weigh_each_record_the_same_and_keep_the_exact_equation():
     """Noise-free states: balancing the levels' rows changes the weights, not the exact answer;
     the stacked target of each level then has unit RMS."""

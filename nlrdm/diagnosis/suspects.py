@@ -40,7 +40,7 @@ import numpy as np
 from nlrdm.diagnosis.residuals import Comparison, Loop, compare, model_residual, residual_loop
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.model.equation import ModalEquation
-from nlrdm.model.settings import DEFAULT_SEED
+from nlrdm.model.settings import DEFAULT_SEED, MEASURE_EDGE
 from nlrdm.model.terms import Term, evaluate, parse_term
 from nlrdm.nonlinear.identify import regression_problem, shooting_data, simulation_scores
 from nlrdm.nonlinear.library import EFFECTS, build_library, effect, effects_of
@@ -248,6 +248,7 @@ class _Context:
     seed: int
     base: RegressionProblem
     split: str = "random"
+    measure_edge: float = MEASURE_EDGE
 
 
 def _context(record: ModalRecord, equation: ModalEquation, seed: int | None,
@@ -266,7 +267,8 @@ def _context(record: ModalRecord, equation: ModalEquation, seed: int | None,
     terms = tuple(parse_term(n) for n in equation.terms)
     split = settings.split if settings else "random"  # the identification's own split
     return _Context(record, states, modes, terms, present, seed,
-                    regression_problem(record, states, terms, seed, split), split)
+                    regression_problem(record, states, terms, seed, split), split,
+                    settings.measure_edge if settings else MEASURE_EDGE)
 
 
 def _fit(ctx: _Context, extra: Sequence[Term] = ()) -> tuple[RegressionProblem, Selection]:
@@ -467,7 +469,7 @@ def _simulation_holds(before: float | None, after: float | None) -> bool:
 
 def _windowed(ctx: _Context, problem: RegressionProblem, selection: Selection) -> float | None:
     """Windowed simulation NMSE (%) of a refitted model over the validation windows."""
-    data = shooting_data(ctx.record, ctx.states, problem)
+    data = shooting_data(ctx.record, ctx.states, problem, lower_edge=ctx.measure_edge)
     names = list(selection.terms)
     errors = models_errors(data, names, np.array([selection.forced["c"]]),
                            np.array([selection.forced["k"]]),

@@ -1,7 +1,7 @@
 """How an equation was identified: what a diagnosis needs to rebuild the same regression problem.
 
 Saved with the equation (DESIGN.md keys ``band_hz``, ``seed``, ``modes``, ``start`` and ``stop``;
-``split`` and ``select`` added beside them), checked
+``split``, ``select`` and ``measure_edge`` added beside them), checked
 when it is built, so a model file with a bad setting is refused by name before any work starts.
 """
 
@@ -14,6 +14,37 @@ from nlrdm.errors import RecordError
 
 DEFAULT_SEED = 0
 """Seed of the random half split when none is given."""
+
+MEASURE_EDGE = 0.5
+"""Lower edge of the windowed simulation error's band, as a share of the integration band's.
+
+A quadratic stiffness puts slowly varying content below the integration band into every mode
+(at the difference of the response's frequencies), which the simulation carries and a window's
+constant offset cannot stand in for. The regression keeps its band (one filter on every side of
+Eq. 10 keeps it exact); the error measure takes its states down to this share of its lower edge
+(20 % of the mode's frequency by default) and compares like with like.
+
+Chosen by experiment, the calibration (``python -m study.calibration --lower-edge FACTOR``) against
+the dynamic recovery (``python -m study.recovery --measure-edge FACTOR``; true support out of 36
+white / 36 coloured cases by the windowed simulation rule), both at 1 % noise where not stated:
+
+======  ===========================  ===================  ==================  ============
+factor  physical truth within 3x     largest ratio        median noise-only   recovery
+        the noise (of 42 records)    to the noise         score (%)           (simulation)
+======  ===========================  ===================  ==================  ============
+1.0     40                           198                  0.00063             35 / 28
+0.8     40                           46.3                 0.00114             36 / 31
+0.7     40                           17.4                 0.00172             36 / 28
+0.6     40                           6.62                 0.00331             33 / 25
+0.5     42                           2.64                 0.00598             33 / 24
+======  ===========================  ===================  ==================  ============
+
+Only 0.5 scores the exact truth within 3x the noise on every record the study uses; the price is
+resolution: the noise alone scores ~10x higher (more low-frequency noise is integrated), and the
+simulation rule then recovers known supports as often as the equation rule (33 / 24), no more.
+A user who needs resolution more than calibration on every record can raise it
+(``identify --measure-edge``).
+"""
 
 SPLITS = ("random", "blocks")
 """Validation splits: random half of the instants (the paper's), or contiguous blocks."""
@@ -42,6 +73,9 @@ class Settings:
         Validation split (a model file without the key: ``"random"``, as before it was saved).
     select : {"equation", "simulation"}
         Score the model size was chosen by (without the key: ``"equation"``).
+    measure_edge : float
+        Lower edge of the windowed simulation error's band as a share of ``band_hz``'s, ``> 0``
+        (without the key: :data:`MEASURE_EDGE`).
     """
 
     band_hz: tuple[float, float]
@@ -51,6 +85,7 @@ class Settings:
     stop: float | None = None
     split: str = "random"
     select: str = "equation"
+    measure_edge: float = MEASURE_EDGE
 
     def __post_init__(self) -> None:
         band = self.band_hz
@@ -70,12 +105,14 @@ class Settings:
             raise RecordError(f"'split' {self.split!r} is not one of {', '.join(SPLITS)}")
         if self.select not in SELECTS:
             raise RecordError(f"'select' {self.select!r} is not one of {', '.join(SELECTS)}")
+        if not (_is_number(self.measure_edge) and self.measure_edge > 0.0):
+            raise RecordError(f"'measure_edge' {self.measure_edge!r} is not a positive factor")
 
     def to_dict(self) -> dict:
-        """JSON form: ``band_hz``, ``seed``, ``modes``, ``split``, ``select`` and, when set,
-        ``start`` and ``stop``."""
+        """JSON form: ``band_hz``, ``seed``, ``modes``, ``split``, ``select``, ``measure_edge``
+        and, when set, ``start`` and ``stop``."""
         data = {"band_hz": list(self.band_hz), "seed": self.seed, "modes": list(self.modes),
-                "split": self.split, "select": self.select}
+                "split": self.split, "select": self.select, "measure_edge": self.measure_edge}
         return {**data, **{key: getattr(self, key) for key in ("start", "stop")
                            if getattr(self, key) is not None}}
 
@@ -83,8 +120,8 @@ class Settings:
     def from_dict(cls, data: dict) -> Settings | None:
         """The settings recorded in a model file's JSON; None when it records none (a linear mode)."""
         if "band_hz" not in data:
-            extra = [key for key in ("seed", "modes", "start", "stop", "split", "select")
-                     if key in data]
+            extra = [key for key in ("seed", "modes", "start", "stop", "split", "select",
+                                     "measure_edge") if key in data]
             if extra:
                 raise RecordError(f"'{extra[0]}' is recorded without 'band_hz'")
             return None
@@ -93,7 +130,8 @@ class Settings:
             raise RecordError(f"'band_hz' {band!r} and 'modes' {modes!r} must be lists")
         return cls(band_hz=tuple(band), seed=data.get("seed", DEFAULT_SEED), modes=tuple(modes),
                    start=data.get("start"), stop=data.get("stop"),
-                   split=data.get("split", "random"), select=data.get("select", "equation"))
+                   split=data.get("split", "random"), select=data.get("select", "equation"),
+                   measure_edge=data.get("measure_edge", MEASURE_EDGE))
 
 
 def _is_integer(value: object) -> bool:

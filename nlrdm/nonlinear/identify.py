@@ -14,7 +14,7 @@ import numpy as np
 from nlrdm.errors import IdentificationError, IntegrationError, OptionError
 from nlrdm.metrics import mse_paper, nmse
 from nlrdm.model.equation import ModalEquation
-from nlrdm.model.settings import DEFAULT_SEED, Settings
+from nlrdm.model.settings import DEFAULT_SEED, MEASURE_EDGE, Settings
 from nlrdm.model.terms import DISPLACEMENT_KINDS, Term, evaluate
 from nlrdm.nonlinear.library import build_library, effect, effects_of, library_effects
 from nlrdm.nonlinear.parameters import estimate_parameter
@@ -29,7 +29,6 @@ from nlrdm.nonlinear.selection.by_simulation import (
 from nlrdm.nonlinear.selection.exhaustive import SearchResult, exhaustive_search
 from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS, describe_rule
 from nlrdm.nonlinear.states import (
-    MEASURE_LOWER_EDGE,
     ModalStates,
     dominant_frequency,
     integration_band,
@@ -222,7 +221,7 @@ def search_structure(problem: RegressionProblem, data: ShootingData | None = Non
 
 def shooting_data(record: ModalRecord, states: ModalStates, problem: RegressionProblem,
                   cycles: float = DEFAULT_CYCLES,
-                  lower_edge: float = MEASURE_LOWER_EDGE) -> ShootingData:
+                  lower_edge: float = MEASURE_EDGE) -> ShootingData:
     """Validation windows of ``cycles`` periods of the mode over the fitted samples.
 
     The period is that of the largest spectral peak of the mode's displacement in the window;
@@ -246,7 +245,7 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
              band_hz: tuple[float, float] | None = None, start: float | None = None,
              params: Mapping[str, float] | None = None, split: str = "random",
              select: str = DEFAULT_SELECT, stop: float | None = None,
-             balance: bool = False) -> Identification:
+             balance: bool = False, measure_edge: float = MEASURE_EDGE) -> Identification:
     """Identify the nonlinear modal equation of the appropriated mode of one or several records.
 
     Several records (e.g. the same mode at several levels) are fitted jointly: one equation, the
@@ -282,6 +281,9 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
     balance : bool
         Weigh every record the same (its rows divided by the RMS of its target), instead of by
         its force level: levels of very different amplitude then each constrain the model.
+    measure_edge : float
+        Lower edge of the windowed simulation error's band as a share of the integration band's
+        (:data:`nlrdm.model.settings.MEASURE_EDGE`).
     """
     records = _consistent(_as_tuple(records))
     for name in add:
@@ -293,7 +295,8 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
     problems = [regression_problem(r, s, terms, seed, split) for r, s in zip(records, states)]
     problem = stack(problems, balance)
     check_library(problem)
-    data = joined_data([shooting_data(r, s, p) for r, s, p in zip(records, states, problems)])
+    data = joined_data([shooting_data(r, s, p, lower_edge=measure_edge)
+                        for r, s, p in zip(records, states, problems)])
     result = search_structure(problem, data, select)
     fits = tuple(_record_fit(r, s, p, result.selection) for r, s, p in zip(records, states, problems))
     mode = records[0].mode
@@ -307,7 +310,7 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
                     "simulation_windows": result.front_simulation[_chosen_index(result)]},
         validity=validity_range(states, terms, modes),
         settings=Settings(band_hz=band, seed=seed, modes=modes, start=start, stop=stop,
-                          split=split, select=select))
+                          split=split, select=select, measure_edge=measure_edge))
     return Identification(equation, problem, result, fits)
 
 

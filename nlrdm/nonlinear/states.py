@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nlrdm.errors import OptionError
+from nlrdm.model.settings import MEASURE_EDGE
 from nlrdm.nonlinear.transform import band_limit, integrate_fd, response_window
 from nlrdm.records import MIN_BAND_CYCLES, ModalRecord, check_band
 
@@ -17,12 +18,6 @@ from nlrdm.records import MIN_BAND_CYCLES, ModalRecord, check_band
 FREE_DECAY_THRESHOLD = 0.05
 #: Fewest periods of the mode a free decay must hold to be fitted.
 MIN_DECAY_CYCLES = 10.0
-#: Lower edge of the windowed simulation error's band, as a share of the integration band's: a
-#: quadratic stiffness puts slowly varying content below the integration band into every mode
-#: (the difference of the response's frequencies), which the simulation carries and a window's
-#: constant offset cannot stand in for. The regression keeps its own band; the measure compares
-#: like with like down to half its lower edge (20 % of the mode's frequency by default).
-MEASURE_LOWER_EDGE = 0.5
 
 
 @dataclass(frozen=True)
@@ -113,7 +108,7 @@ def _integrated(record: ModalRecord, band: tuple[float, float]) -> tuple[np.ndar
 
 
 def measure_band(record: ModalRecord, band_hz: tuple[float, float],
-                 lower_edge: float = MEASURE_LOWER_EDGE) -> tuple[float, float]:
+                 lower_edge: float = MEASURE_EDGE) -> tuple[float, float]:
     """Band (Hz) of the windowed simulation error's states: the integration band ``band_hz`` with
     its lower edge scaled by ``lower_edge``, no lower than the record's length resolves
     (:data:`nlrdm.records.MIN_BAND_CYCLES` periods) nor above the integration band's own."""
