@@ -981,11 +981,11 @@ def _rule_check_verdict(check: dict, context: dict) -> str:
             text += (" The default stays the equation-error tolerance on the random half split: "
                      "the windowed error reads the exact equation within twice the noise-only "
                      f"score on only {context['truth_within_twice_noise']} of "
-                     f"{context['datasets']} datasets here, and though the windowed error "
-                     "recovers known sparse supports more often on integrated records "
-                     "(`python -m study.recovery`, both splits), as the default it refuses a "
-                     "true hidden quadratic stiffness whose windowed error rises by half the "
-                     "record's noise-only score (the evidence: "
+                     f"{context['datasets']} datasets here; in its calibrated band the "
+                     "windowed error recovers known sparse supports on integrated records no "
+                     "more often than the equation error (`python -m study.recovery`, both "
+                     "splits); and as the default it refuses a true hidden quadratic stiffness "
+                     "whose windowed error rises by 5 % (the evidence: "
                      "`nlrdm.nonlinear.selection.rules.DEFAULT_SELECT`).")
     return text
 

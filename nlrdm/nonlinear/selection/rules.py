@@ -18,19 +18,19 @@ DEFAULT_SELECT = "equation"
 Chosen by the dynamic recovery experiment :func:`study.recovery.run_recovery` (3 sparse modal
 equations, one with quadratic stiffness, x noise 0.5, 1, 2, 5 % x 3 seeds, white and coloured,
 the whole pipeline on integrated burst records): the true support in 33/36 (white) and 24/36
-(coloured) cases by the equation error, 35/36 and 28/36 by the windowed simulation error (with
-its per-window static offsets, so ``p^2`` is no longer penalised); on the block split 33/36 and
-24/36 against 34/36 and 26/36. Neither returns it every time: at 2-5 % coloured noise the
-equation rule drops a weak true term and the simulation rule adds a spurious one, and twice chose
-the whole library. The simulation score recovers more often, and the comparison's search ranks
-first under it, but switched to the default it fails where the equation error does not
-(measured by running the test suite with it: 5 of 748 tests fail). On a noise-free record of a
-random sparse cubic equation (one of the property test's examples: one term at half the linear
-force, modes at 10 and 20 Hz) it picked a wrong support; on a one-mode record with a hidden
-quadratic stiffness and 2 % noise the diagnosis refuses the true effect, the windowed error
-moving from 0.0423 % to 0.0489 %, by half the record's noise-only windowed score (0.013 %),
-which a strict "must fall" cannot see. Until the simulation rule's tolerance reads the record's
-noise and integration floors: the equation error.
+(coloured) cases by the equation error, and as often, 33/36 and 24/36, by the windowed
+simulation error in its calibrated band (:data:`nlrdm.model.settings.MEASURE_EDGE`; on the block
+split 33/36 and 23/36). In the regression's own band (``--measure-edge 1``), where it fails an
+exact truth on two of the study's records, it recovers more: 35/36 and 28/36 (blocks 34/36 and
+26/36). Neither rule returns the support every time: at 2-5 % coloured noise the equation rule
+drops a weak true term and the simulation rule keeps no term at all. Switched to the default the
+simulation rule fails where the equation error does not (measured by running the test suite with
+it: 5 of 752 tests fail). On a noise-free record of a random sparse cubic equation (one of the
+property test's examples: one term at half the linear force, modes at 10 and 20 Hz) it kept no
+term; on a one-mode record with a hidden quadratic stiffness and 2 % noise the diagnosis refuses
+the true effect, the windowed error moving from 0.118 % to 0.124 %, which a strict "must fall"
+cannot see. Until the simulation rule's tolerance reads the record's noise and integration
+floors: the equation error.
 """
 
 DEFAULT_TOLERANCE = (0.05, 1e-4)
