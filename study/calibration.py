@@ -32,7 +32,8 @@ that is miscalibrated from a projected truth that is not the truth:
 * ``truth_exact``: the retained-mode truth on the exact coordinates of modes 1-5, no band limit,
   no offsets: what the projection on the retained modes costs, before any measurement.
 
-``python -m study.calibration [--quick] [--json] [--lower-edge FACTOR]``.
+``python -m study.calibration [--quick] [--json] [--measure-edge FACTOR]`` (alias
+``--lower-edge``).
 """
 
 from __future__ import annotations
@@ -438,7 +439,7 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         "(the band limit without offsets, the exact part below the band put back, or a "
         "quadratic drift per window of it, the five-mode truth, the "
         "pseudo-inverse of the exact sensor displacements, the noise-free record); "
-        f"`--lower-edge {LOWER_EDGE:g}` scores every record in the regression's band.", ""])
+        f"`--measure-edge {LOWER_EDGE:g}` scores every record in the regression's band.", ""])
     return text, {"rows": rows, "calibrated": len(good), "records": len(scored),
                   "measure_calibrated": len(v["measure_calibrated"]),
                   "wing_records": len(v["wing"]),
@@ -469,17 +470,20 @@ def _lower_edge_text(rows: Sequence[dict], lowered: Sequence[dict]) -> str:
             "floor (its score on the exact coordinates). The regression needs no such content "
             "(one filter on every side of Eq. 10 keeps it exact); the simulation carries it, so "
             "the measure keeps it. On the wing's top level, where it matters most, scored in "
-            f"the regression's band instead (`--lower-edge {LOWER_EDGE:g}`, the measure as first "
+            f"the regression's band instead (`--measure-edge {LOWER_EDGE:g}`, the measure as first "
             f"built): {cases}. The price is a coarser resolution: the noise alone scores "
             f"{resolution:.3g}x higher in the measure's band (median of these records), as the "
-            "integration amplifies the noise at low frequencies. Where a 1e-12 change of the "
+            "integration amplifies the noise at low frequencies, and choosing by this error "
+            "recovers known sparse supports no more often than the equation error (the factor "
+            "swept from 0.5 to 1 against the calibration and the recovery: "
+            "`nlrdm.model.settings.MEASURE_EDGE`). Where a 1e-12 change of the "
             "force moves the response by more than round-off (~1e-9), the rig's response at "
             "that level depends sensitively on its input, so the record's numbers differ "
             "between machines and builds, though each is a valid test. ")
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m study.calibration [--quick] [--json] [--lower-edge FACTOR]
+    """``python -m study.calibration [--quick] [--json] [--measure-edge FACTOR]
     [--decompose MODE KIND LEVEL]``."""
     parser = argparse.ArgumentParser(prog="python -m study.calibration")
     parser.add_argument("--quick", action="store_true", help="the default level only")
