@@ -343,6 +343,11 @@ def check_decayed(record: PhysicalRecord | ModalRecord, threshold: float = 0.01)
             f"limit {100 * threshold:g} %): frequency-domain integration leaks")
 
 
+def record_duration(record: PhysicalRecord | ModalRecord) -> float:
+    """Time (s) the record's samples span, one sample interval per sample."""
+    return float(record.t[-1] - record.t[0] + record.dt)
+
+
 def check_band(record: PhysicalRecord | ModalRecord, band_hz: tuple[float, float]) -> None:
     """Check that a frequency band fits the record: under Nyquist, and long enough to resolve.
 
@@ -364,7 +369,7 @@ def check_band(record: PhysicalRecord | ModalRecord, band_hz: tuple[float, float
     if not 0.0 < low < high <= nyquist:
         raise OptionError(f"{record.source}: band {low:.6g}-{high:.6g} Hz must satisfy 0 < low < "
                           f"high <= {nyquist:.6g} Hz (Nyquist)")
-    duration = record.t[-1] - record.t[0] + record.dt
+    duration = record_duration(record)
     if duration * low < MIN_BAND_CYCLES:
         raise RecordError(f"{record.source}: {duration:.6g} s is too short for the band from "
                           f"{low:.6g} Hz: at least {MIN_BAND_CYCLES / low:.6g} s "

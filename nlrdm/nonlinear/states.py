@@ -11,7 +11,7 @@ import numpy as np
 from nlrdm.errors import OptionError
 from nlrdm.model.settings import MEASURE_EDGE
 from nlrdm.nonlinear.transform import band_limit, integrate_fd, response_window
-from nlrdm.records import MIN_BAND_CYCLES, ModalRecord, check_band
+from nlrdm.records import MIN_BAND_CYCLES, ModalRecord, check_band, record_duration
 
 #: The excitation has ended once the appropriated mode's modal force stays below this share of
 #: its peak (well above a load cell's noise, a few percent of the ramp-down's last second).
@@ -115,8 +115,7 @@ def measure_band(record: ModalRecord, band_hz: tuple[float, float],
     low, high = band_hz
     if not lower_edge > 0.0:
         raise OptionError(f"measure band lower edge factor {lower_edge} must be positive")
-    duration = record.t[-1] - record.t[0] + (record.t[1] - record.t[0])
-    return (max(lower_edge * low, min(low, MIN_BAND_CYCLES / duration)), high)
+    return (max(lower_edge * low, min(low, MIN_BAND_CYCLES / record_duration(record))), high)
 
 
 def states_in_band(record: ModalRecord, states: ModalStates,
