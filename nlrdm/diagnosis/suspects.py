@@ -46,7 +46,7 @@ from nlrdm.nonlinear.identify import regression_problem, shooting_data, simulati
 from nlrdm.nonlinear.library import EFFECTS, build_library, effect, effects_of
 from nlrdm.nonlinear.parameters import estimate_parameter, parameter_grid
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
-from nlrdm.nonlinear.selection.by_simulation import models_errors
+from nlrdm.nonlinear.selection.by_simulation import ShootingData, models_errors
 from nlrdm.nonlinear.selection.rules import DEFAULT_SELECT, SELECTS
 from nlrdm.nonlinear.states import ModalStates, modal_states, responding_modes
 from nlrdm.nonlinear.transform import band_limit
@@ -433,8 +433,9 @@ def diagnose(record: ModalRecord, equation: ModalEquation, seed: int | None = No
     simulated, scores = simulation_scores(record, ctx.states, problem, selection)
     suspects, hidden = find_suspects(ctx, selection.nmse_valid, effects)
     after = _simulation_after(ctx, suspects[0]) if suspects else None
-    windows = _windowed(ctx, problem, selection)
-    windows_after = _windowed(ctx, *_fit(ctx, [parse_term(n) for n in suspects[0].terms])) \
+    data = shooting_data(ctx.record, ctx.states, problem, lower_edge=ctx.measure_edge)
+    windows = _windowed(data, selection)
+    windows_after = _windowed(data, _fit(ctx, [parse_term(n) for n in suspects[0].terms])[1]) \
         if suspects else None
     freq = float(np.sqrt(selection.forced["k"] / equation.mass) / (2.0 * np.pi)) \
         if selection.forced["k"] > 0 else equation.frequency_hz
@@ -467,9 +468,9 @@ def _simulation_holds(before: float | None, after: float | None) -> bool:
     return after is not None and (before is None or after < before)
 
 
-def _windowed(ctx: _Context, problem: RegressionProblem, selection: Selection) -> float | None:
-    """Windowed simulation NMSE (%) of a refitted model over the validation windows."""
-    data = shooting_data(ctx.record, ctx.states, problem, lower_edge=ctx.measure_edge)
+def _windowed(data: ShootingData, selection: Selection) -> float | None:
+    """Windowed simulation NMSE (%) of a refitted model over the validation windows of ``data``
+    (the same for every refit: the added columns leave the split as it is)."""
     names = list(selection.terms)
     errors = models_errors(data, names, np.array([selection.forced["c"]]),
                            np.array([selection.forced["k"]]),
