@@ -49,7 +49,6 @@ from nlrdm.errors import IntegrationError, NlrdmError
 from nlrdm.metrics import nmse
 from nlrdm.model.equation import ModalEquation
 from nlrdm.model.settings import MEASURE_EDGE
-from nlrdm.nonlinear.identify import shooting_data
 from nlrdm.nonlinear.selection.by_simulation import ShootingData
 from nlrdm.nonlinear.states import modal_states
 from nlrdm.nonlinear.transform import band_limit
@@ -79,7 +78,7 @@ NOISE = 0.01
 CALIBRATED = 3.0
 """A record is calibrated when the truth scores at most this many times the noise alone."""
 
-LOWER_EDGE = 1.0
+CONTRAST_EDGE = 1.0
 """The contrast the section scores the wing's top-level records at: the error measure's states
 in the regression's own integration band (lower edge 40 % of the mode's frequency), as the
 measure was first built, against its own band
@@ -87,7 +86,7 @@ measure was first built, against its own band
 
 
 def calibration_row(spec: DatasetSpec, kind: str | None = None,
-                    lower_edge: float = MEASURE_EDGE) -> dict:
+                    lower_edge: float = MEASURE_EDGE, steps: bool = False) -> dict:
     """Truth's windowed and whole-record simulation NMSE beside the noise-only NMSE of ``spec``.
 
     ``kind`` is the burst (``"chirp"`` or ``"sine"``; the study's default for the mode if None).
@@ -95,17 +94,17 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None,
     integration band's (:func:`nlrdm.nonlinear.states.measure_band`; 0.5, the default: 20 % of
     the mode's frequency; 1: the regression's own band); the regression keeps its band.
     A record the rig cannot produce (the coupled replica diverges at the top level) gives a row
-    with its reason in ``error`` and no scores.
+    with its reason in ``error`` and no scores. ``steps``: a wing row also holds the steps of
+    :data:`DECOMPOSITION` (:func:`physical_truth`).
     """
     kind = kind or default_kind(spec.mode)
     label = {"dataset": spec.name, "rig": spec.rig, "mode": spec.mode, "kind": kind,
              "level": spec.level}
     try:
-        prepared = prepare(make_dataset(spec, kind))
+        prepared = prepare(make_dataset(spec, kind), measure_edge=lower_edge)
     except NlrdmError as error:
         return {**label, "windows": 0, "error": str(error)}
-    dataset, states = prepared.dataset, prepared.states
-    data = shooting_data(dataset.record, states, prepared.problem, lower_edge=lower_edge)
+    dataset, data = prepared.dataset, prepared.shooting
     linear = dataset.truth_linear
     truth = equation_windows(data, dataset.truth, linear["c"], linear["k"])
     plain = equation_windows(data, dataset.truth, linear["c"], linear["k"], offset=False)
@@ -118,7 +117,7 @@ def calibration_row(spec: DatasetSpec, kind: str | None = None,
         five = _rig("wing").modal_truth((1, 2, 3, 4, 5))[spec.mode - 1]
         row["truth5_windows"] = equation_windows(data, {n: a for n, a in five.terms.items() if a},
                                              five.c, five.k)
-        row.update(physical_truth(spec, kind, prepared, data))
+        row.update(physical_truth(spec, kind, prepared, data, steps))
     return row
 
 
@@ -227,13 +226,21 @@ DECOMPOSITION = (
 """The steps of :func:`decomposition`, from the ideal chain to the real one: (key, meaning)."""
 
 
-def decomposition(spec: DatasetSpec, kind: str) -> dict[str, float | None]:
-    """A wing record's truth scored step by step from the ideal chain to the real one."""
-    prepared = prepare(make_dataset(spec, kind))
-    data = shooting_data(prepared.dataset.record, prepared.states, prepared.problem)
-    row = calibration_row(spec, kind)
-    return {**{key: row[key] for key in ("truth_windows", "truth_windows_clean", "noise_windows")},
-            **physical_truth(spec, kind, prepared, data, steps=True)}
+def decomposition(spec: DatasetSpec, kind: str,
+                  lower_edge: float = MEASURE_EDGE) -> dict[str, float | None]:
+    """A wing record's truth scored step by step from the ideal chain to the real one, in the
+    order of :data:`DECOMPOSITION`, in the error's band at ``lower_edge`` (as
+    :func:`calibration_row`).
+
+    Raises
+    ------
+    NlrdmError
+        If the rig cannot produce the record.
+    """
+    row = calibration_row(spec, kind, lower_edge, steps=True)
+    if "error" in row:
+        raise NlrdmError(row["error"])
+    return {key: row[key] for key, _ in DECOMPOSITION}
 
 
 def clean_data(prepared: Prepared, data: ShootingData) -> ShootingData:
@@ -360,11 +367,12 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
     rows = calibration_rows(quick)
     v = verdicts(rows)
     scored, good = v["scored"], v["calibrated"]
+    top_level = max(row["level"] for row in rows)
     top = [(spec, kind, row) for (spec, kind), row in zip(_specs(quick), rows)
-           if spec.rig == "wing" and spec.level == max(r["level"] for r in rows)]
-    lowered = [{**calibration_row(spec, kind, LOWER_EDGE),
-                "round_off_sensitivity": round_off_sensitivity(spec, kind)}
-               for spec, kind, _ in top]
+           if spec.rig == "wing" and spec.level == top_level]
+    contrast = [{**calibration_row(spec, kind, CONTRAST_EDGE),
+                 "round_off_sensitivity": round_off_sensitivity(spec, kind)}
+                for spec, kind, _ in top]
     bad = [_label(r) for r in scored if r not in good]
     floor = [r["physical_exact"] / r["noise_windows"] for r in v["wing"]
              if r.get("physical_exact") is not None]
@@ -433,45 +441,49 @@ def section(out: object = None, quick: bool = False) -> tuple[str, dict]:
         + "Where the physical truth itself is not calibrated, the error measure fails an exact "
         "truth: "
         + ("; ".join(_label(r, "physical_windows") for r in v["measure"]) if v["measure"]
-           else "nowhere") + ". " + _lower_edge_text([row for *_, row in top], lowered)
+           else "nowhere") + ". " + _own_band_text([row for *_, row in top], contrast)
         + "`python -m study.calibration --decompose MODE KIND LEVEL` "
         "scores one wing record's truths step by step from this ideal chain to the real one "
         "(the band limit without offsets, the exact part below the band put back, or a "
         "quadratic drift per window of it, the five-mode truth, the "
         "pseudo-inverse of the exact sensor displacements, the noise-free record); "
-        f"`--measure-edge {LOWER_EDGE:g}` scores every record in the regression's band.", ""])
+        f"`--measure-edge {CONTRAST_EDGE:g}` scores every record in the regression's band.", ""])
     return text, {"rows": rows, "calibrated": len(good), "records": len(scored),
                   "measure_calibrated": len(v["measure_calibrated"]),
                   "wing_records": len(v["wing"]),
                   "physical_truth_calibrated": len(v["physical_truth_calibrated"]),
-                  "lower_edge": {"factor": LOWER_EDGE, "rows": lowered}}
+                  "lower_edge": {"factor": CONTRAST_EDGE, "rows": contrast}}
 
 
-def _lower_edge_text(rows: Sequence[dict], lowered: Sequence[dict]) -> str:
+def _own_band_text(rows: Sequence[dict], contrast: Sequence[dict]) -> str:
     """Why the error measure has its own band: the wing's top-level records (``rows``) against the
-    same records scored in the regression's band (``lowered``)."""
+    same records scored in the regression's band (``contrast``)."""
     if not rows:
         return ""
-    pairs = [(r, low) for r, low in zip(rows, lowered) if "error" not in r and "error" not in low]
+    pairs = [(own, other) for own, other in zip(rows, contrast)
+             if "error" not in own and "error" not in other]
+
+    def ratio(row: dict, key: str) -> str:
+        return _number(row[key] / row["noise_windows"])
+
     cases = "; ".join(
-        f"mode {r['mode']} {r['kind']}: physical truth "
-        f"{_number(low['physical_windows'] / low['noise_windows'])}x the noise in the "
-        f"regression's band, {_number(r['physical_windows'] / r['noise_windows'])}x in the "
-        f"measure's (projected truth {_number(low['truth_windows'] / low['noise_windows'])}x, "
-        f"{_number(r['truth_windows'] / r['noise_windows'])}x); a 1e-12 change of its force "
-        f"moves the rig's response by {_number(low['round_off_sensitivity'])} of its peak"
-        for r, low in pairs)
-    resolution = np.median([r["noise_windows"] / low["noise_windows"] for r, low in pairs])
+        f"mode {own['mode']} {own['kind']}: physical truth {ratio(other, 'physical_windows')}x "
+        f"the noise in the regression's band, {ratio(own, 'physical_windows')}x in the "
+        f"measure's (projected truth {ratio(other, 'truth_windows')}x, "
+        f"{ratio(own, 'truth_windows')}x); a 1e-12 change of its force moves the rig's response "
+        f"by {_number(other['round_off_sensitivity'])} of its peak" for own, other in pairs)
+    resolution = np.median([own["noise_windows"] / other["noise_windows"] for own, other in pairs])
     return ("Why its own band: the quadratic pylon force puts content below the integration "
             "band's lower edge (40 % of the mode's frequency) into every coordinate, and it "
             "varies within a window, so neither a constant offset nor a quadratic drift per "
-            "window fitted to the exact part below the band stands in for it (`--decompose`), "
+            "window fitted to the exact part below the band stands in for it (wing mode 3, "
+            f"sine, level 10: `--decompose 3 sine 10 --measure-edge {CONTRAST_EDGE:g}`), "
             "while putting that part back brings the exact truth down to the simulation's own "
             "floor (its score on the exact coordinates). The regression needs no such content "
             "(one filter on every side of Eq. 10 keeps it exact); the simulation carries it, so "
             "the measure keeps it. On the wing's top level, where it matters most, scored in "
-            f"the regression's band instead (`--measure-edge {LOWER_EDGE:g}`, the measure as first "
-            f"built): {cases}. The price is a coarser resolution: the noise alone scores "
+            f"the regression's band instead (`--measure-edge {CONTRAST_EDGE:g}`, the measure as "
+            f"first built): {cases}. The price is a coarser resolution: the noise alone scores "
             f"{resolution:.3g}x higher in the measure's band (median of these records), as the "
             "integration amplifies the noise at low frequencies, and choosing by this error "
             "recovers known sparse supports no more often than the equation error (the factor "
@@ -497,8 +509,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.decompose:
         mode, kind, level = int(args.decompose[0]), args.decompose[1], float(args.decompose[2])
-        steps = decomposition(DatasetSpec(rig="wing", mode=mode, noise=0.01, seed=0,
-                                          level=level), kind)
+        steps = decomposition(DatasetSpec(rig="wing", mode=mode, noise=NOISE, seed=0,
+                                          level=level), kind, args.lower_edge)
         if args.json:
             print(json.dumps(steps, indent=1))
         for key, meaning in () if args.json else DECOMPOSITION:

@@ -58,6 +58,7 @@ from baselines import METHODS, fit_pysindy_model
 from baselines._path import choose_by_simulation_on_path, path_errors, refit_models
 from nlrdm.errors import NlrdmError, OptionError
 from nlrdm.metrics import nmse_from_sse
+from nlrdm.model.settings import MEASURE_EDGE
 from nlrdm.model.terms import evaluate, parse_term
 from nlrdm.nonlinear.identify import (
     candidate_terms,
@@ -222,6 +223,8 @@ class Prepared:
         The problem's split (:data:`SPLITS`).
     shooting : ShootingData or None
         Validation windows of the split, for the windowed simulation error.
+    measure_edge : float
+        Lower edge of the windowed error's band (:func:`nlrdm.nonlinear.states.measure_band`).
     """
 
     dataset: Dataset
@@ -232,6 +235,7 @@ class Prepared:
     threshold: float
     split: str = "random"
     shooting: ShootingData | None = None
+    measure_edge: float = MEASURE_EDGE
 
     @property
     def relevant(self) -> tuple[str, ...]:
@@ -333,18 +337,16 @@ def make_dataset(spec: DatasetSpec, kind: str | None = None) -> Dataset:
 
 
 def prepare(dataset: Dataset, split: str = "random",
-            band_hz: tuple[float, float] | None = None) -> Prepared:
-    """The regression problem of the dataset (its library, its seeded split) and the truth's size.
-
-    ``band_hz`` is the integration band (Hz) of the modal states, the record's default
-    (:func:`nlrdm.nonlinear.states.integration_band`) if None.
+            measure_edge: float = MEASURE_EDGE) -> Prepared:
+    """The regression problem of the dataset (its library, its seeded split) and the truth's size,
+    with the split's shooting windows in the windowed error's band at ``measure_edge``.
 
     Raises
     ------
     NlrdmError
         If the library is degenerate on these data.
     """
-    return with_split(_prepare_random(dataset, band_hz), split)
+    return with_split(replace(_prepare_random(dataset), measure_edge=measure_edge), split)
 
 
 def with_split(prepared: Prepared, split: str) -> Prepared:
@@ -355,14 +357,15 @@ def with_split(prepared: Prepared, split: str) -> Prepared:
         problem = replace(problem, train=train, valid=valid)
     if prepared.shooting is not None and problem is prepared.problem:
         return prepared
-    data = shooting_data(prepared.dataset.record, prepared.states, problem)
+    data = shooting_data(prepared.dataset.record, prepared.states, problem,
+                         lower_edge=prepared.measure_edge)
     return replace(prepared, problem=problem, split=split, shooting=data)
 
 
-def _prepare_random(dataset: Dataset, band_hz: tuple[float, float] | None) -> Prepared:
+def _prepare_random(dataset: Dataset) -> Prepared:
     spec, record = dataset.spec, dataset.record
     library, add = LIBRARIES[spec.library]
-    states = modal_states(record, band_hz=band_hz, start=dataset.t1)
+    states = modal_states(record, start=dataset.t1)
     terms = candidate_terms(record, states, library, add, NONLINEAR_MODES, spec.seed)
     problem = regression_problem(record, states, terms, spec.seed)
     rows = np.flatnonzero(states.window)
@@ -773,7 +776,7 @@ def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None,
     rows = []
     with threadpool_limits(limits=1):
         try:
-            base = _prepare_random(make_dataset(spec), None)
+            base = _prepare_random(make_dataset(spec))
         except NlrdmError as error:
             return [failed_score(spec, method, "", 0.0, error, rule, split)
                     for rule, split in variants for method in methods]
