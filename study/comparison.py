@@ -503,12 +503,14 @@ def plot_overview(rows: Sequence[Score], path: Path) -> str:
             ax.set_xticks(range(len(METHOD_NAMES)), METHOD_NAMES, rotation=45, ha="right",
                           fontsize=8)
             ax.grid(True, axis="y", alpha=0.3)
-        axes[i, 0].set_ylabel("simulation NMSE (%)")
-    figure.suptitle("Validation simulation NMSE per method (dots: seeds; bar: median; "
-                    "x at the top: unstable)")
+        axes[i, 0].set_ylabel("whole-record simulation NMSE (%)")
+    figure.suptitle("Whole-record validation simulation NMSE per method, the paper's (dots: "
+                    "seeds; bar: median; x at the top: unstable)")
     save_figure(figure, path, dpi=110, tight=False)
-    return ("Validation simulation NMSE of every method on both rigs and the three nonlinear "
-            "modes; crosses at the top mark models that diverged in simulation.")
+    return ("Whole-record validation simulation NMSE (integrated from rest, the paper's; "
+            "ill-conditioned on a chirp, see the calibration section) of every method on both "
+            "rigs and the three nonlinear modes; crosses at the top mark models that diverged "
+            "in simulation.")
 
 
 # --- text -------------------------------------------------------------------------------------

@@ -113,7 +113,8 @@ class SweepRow:
                 "value": self.value}
 
 
-PANELS = (("nmse_equation", "equation NMSE (%)", True), ("nmse_simulation", "simulation NMSE (%)", True),
+PANELS = (("nmse_equation", "equation NMSE (%)", True),
+          ("nmse_simulation", "whole-record simulation NMSE (%)", True),
           ("recall", "recall", False), ("precision", "precision", False),
           ("coef_error_direct", "direct-term coefficient error", True),
           ("stable", "stable share", False))
