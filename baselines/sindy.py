@@ -21,6 +21,7 @@ from time import perf_counter
 
 import numpy as np
 import pysindy as ps
+from scipy.linalg import cho_factor, cho_solve
 from sklearn import config_context
 from sklearn.base import clone
 from sklearn.exceptions import ConvergenceWarning
@@ -84,8 +85,8 @@ def select_sindy(problem: RegressionProblem, rule: str = "validation", threshold
     if alpha < 0.0:
         raise OptionError(f"alpha must be non-negative, got {alpha}")
     optimizer = ps.STLSQ(alpha=alpha)
-    return _select_thresholded(problem, "sindy", optimizer, "threshold", rule, threshold,
-                               n_thresholds, tolerance, {"optimizer": "STLSQ", "alpha": alpha})
+    return _select_thresholded(problem, "sindy", optimizer, rule, threshold, n_thresholds,
+                               tolerance, {"optimizer": "STLSQ", "alpha": alpha})
 
 
 @_UNCHECKED
@@ -104,7 +105,9 @@ def select_sindy_sr3(problem: RegressionProblem, rule: str = "validation", thres
     - ``"threshold"``: classical: the support SR3 returns for the one given ``threshold``.
 
     SR3 runs that stop at ``max_iter`` without meeting pysindy's tolerance are counted in
-    ``details["not_converged"]`` rather than raised.
+    ``details["not_converged"]`` rather than raised. Every threshold of the sweep is run at once
+    (:func:`sr3_supports`): pysindy's SR3 iteration, one column per threshold, each stopped at
+    its own convergence, so each support is the one pysindy's ``SR3.fit`` returns for it alone.
 
     Parameters
     ----------
@@ -127,11 +130,11 @@ def select_sindy_sr3(problem: RegressionProblem, rule: str = "validation", thres
     if nu <= 0.0 or max_iter < 1:
         raise OptionError(f"bad SR3 options: nu={nu}, max_iter={max_iter}")
     optimizer = ps.SR3(regularizer="L0", relax_coeff_nu=nu, max_iter=max_iter, unbias=True)
-    return _select_thresholded(problem, "sindy_sr3", optimizer, "reg_weight_lam", rule, threshold,
-                               n_thresholds, tolerance, {"optimizer": "SR3", "nu": nu})
+    return _select_thresholded(problem, "sindy_sr3", optimizer, rule, threshold, n_thresholds,
+                               tolerance, {"optimizer": "SR3", "nu": nu})
 
 
-def _select_thresholded(problem: RegressionProblem, method: str, optimizer, parameter: str,
+def _select_thresholded(problem: RegressionProblem, method: str, optimizer: ps.STLSQ | ps.SR3,
                         rule: str, threshold: float, n_thresholds: int,
                         tolerance: tuple[float, float], details: dict) -> Selection:
     """Run a thresholding optimizer at one threshold, or along a sweep chosen by validation."""
@@ -142,35 +145,30 @@ def _select_thresholded(problem: RegressionProblem, method: str, optimizer, para
     start = perf_counter()
     residual = compress(partial_out(problem))
     thresholds = (np.array([threshold]) if rule == "threshold"
-                  else _threshold_sweep(residual.theta, residual.y, n_thresholds))
-    path, failures = [], 0
-    for value in thresholds:
-        support, converged = _thresholded_support(residual, optimizer, parameter, value)
-        path.append(support)
-        failures += not converged
-    details = dict(details, thresholds=thresholds.tolist(), not_converged=failures)
+                  else threshold_sweep(residual.theta, residual.y, n_thresholds))
+    if isinstance(optimizer, ps.SR3):
+        path, converged = sr3_supports(residual, optimizer, thresholds)
+    else:
+        path, converged = zip(*(_stlsq_support(residual, optimizer, value)
+                                for value in thresholds))
+    details = dict(details, thresholds=thresholds.tolist(),
+                   not_converged=int(np.sum(~np.asarray(converged))))
     if rule == "threshold":
         details["rule"] = rule
         return Selection.refit(problem, method, path[0], perf_counter() - start, details)
-    return select_on_path(problem, method, path, start, tolerance, details)
+    return select_on_path(problem, method, list(path), start, tolerance, details)
 
 
-def _thresholded_support(residual: Residualised, optimizer, parameter: str,
-                         threshold: float) -> tuple[tuple[int, ...], bool]:
-    """Support a pysindy optimizer keeps at one threshold, and whether it converged.
+def _stlsq_support(residual: Residualised, optimizer: ps.STLSQ,
+                   threshold: float) -> tuple[tuple[int, ...], bool]:
+    """Support pysindy's STLSQ keeps at one threshold, and whether it converged.
 
-    ``parameter`` is ``"threshold"`` (STLSQ) or ``"reg_weight_lam"`` (SR3, L0 weight
-    ``threshold^2 / (2 nu)``). An empty support is a valid answer: STLSQ's warning that the
-    threshold removed every term is silenced.
+    An empty support is a valid answer: STLSQ's warning that the threshold removed every term is
+    silenced.
     """
-    value = threshold
-    if parameter == "reg_weight_lam":
-        value = ps.SR3.calculate_l0_weight(threshold, optimizer.relax_coeff_nu)
     fitted = clone(optimizer)
     # pysindy's set_params returns None, unlike scikit-learn's
-    fitted.set_params(**{parameter: value})
-    if parameter == "threshold":
-        fitted.set_params(max_iter=residual.theta.shape[1] + 2)
+    fitted.set_params(threshold=threshold, max_iter=residual.theta.shape[1] + 2)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ConvergenceWarning)
         warnings.filterwarnings("ignore", message="Sparsity parameter is too big")
@@ -182,6 +180,56 @@ def _thresholded_support(residual: Residualised, optimizer, parameter: str,
         else:
             warnings.warn(caught_warning.message, caught_warning.category, stacklevel=2)
     return _support(fitted.coef_), converged
+
+
+def sr3_supports(residual: Residualised, optimizer: ps.SR3, thresholds: np.ndarray
+                  ) -> tuple[list[tuple[int, ...]], np.ndarray]:
+    """Supports pysindy's L0 SR3 keeps at each threshold, and whether each run converged.
+
+    pysindy's ``SR3._reduce`` for every threshold at once: from the least-squares start,
+    ``w = (X^T X + I / nu)^{-1} (X^T y + u / nu)`` by the same Cholesky solve, ``u`` the hard
+    threshold of ``w`` at ``sqrt(2 lambda nu)`` with ``lambda = threshold^2 / (2 nu)``
+    (``SR3.calculate_l0_weight``), until ``|u_k - u_{k-1}| / nu < tol`` or ``max_iter``; each
+    threshold's column stops at its own convergence, as its own fit would. The support is where
+    ``|u| > 1e-14`` (pysindy's ``ind_``, which its unbiasing refits). The supports and convergence
+    flags are those of ``SR3.fit`` at each threshold alone (tested); one fit per threshold, each
+    a Python loop that also evaluates the objective at every iteration, is what
+    ``python -m study bench`` times it against.
+
+    Parameters
+    ----------
+    residual : Residualised
+        The (compressed) residualised problem.
+    optimizer : pysindy.SR3
+        Its ``relax_coeff_nu``, ``max_iter`` and ``tol`` are used.
+    thresholds : ndarray, shape (T,)
+        Hard thresholds on the relaxed coefficients.
+
+    Returns
+    -------
+    supports : list of tuple of int
+        Candidate columns kept at each threshold.
+    converged : ndarray of bool, shape (T,)
+        Whether each run met the tolerance within ``max_iter``.
+    """
+    nu, x, y = optimizer.relax_coeff_nu, residual.theta, residual.y[:, None]
+    cut = np.sqrt(2 * (optimizer.calculate_l0_weight(thresholds, nu) * nu))
+    cho = cho_factor(x.T @ x + np.diag(np.full(x.shape[1], 1.0 / nu)))
+    x_transpose_y = x.T @ y
+    coef = np.repeat(np.linalg.lstsq(x, y, rcond=None)[0], thresholds.size, axis=1)
+    active = np.arange(thresholds.size)
+    converged = np.zeros(thresholds.size, dtype=bool)
+    for _ in range(optimizer.max_iter):
+        if active.size == 0:
+            break
+        last = coef[:, active]
+        full = cho_solve(cho, x_transpose_y + last / nu)
+        sparse = full * (np.abs(full) > cut[active])
+        coef[:, active] = sparse
+        done = np.sqrt(np.sum((sparse - last) ** 2, axis=0)) / nu < optimizer.tol
+        converged[active[done]] = True
+        active = active[~done]
+    return [_support(column * (np.abs(column) > 1e-14)) for column in coef.T], converged
 
 
 @_UNCHECKED
@@ -225,7 +273,7 @@ def select_sindy_ssr(problem: RegressionProblem, rule: str = "validation", alpha
                            perf_counter() - start, details)
 
 
-def _threshold_sweep(theta: np.ndarray, y: np.ndarray, n_thresholds: int) -> np.ndarray:
+def threshold_sweep(theta: np.ndarray, y: np.ndarray, n_thresholds: int) -> np.ndarray:
     """Geometric thresholds spanning the least-squares coefficients, plus their midpoints."""
     magnitudes = np.sort(np.abs(np.linalg.lstsq(theta, y, rcond=None)[0]))
     if magnitudes.size == 0:

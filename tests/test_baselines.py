@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
+import pysindy as ps
 import pytest
 from scipy.integrate import solve_ivp
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.feature_selection import SequentialFeatureSelector
 from sklearn.linear_model import LinearRegression
 from sysidentpy.model_structure_selection import FROLS
@@ -21,12 +24,12 @@ from baselines import (
     select_sindy_sr3,
     select_sindy_ssr,
 )
-from baselines._path import choose_on_path, partial_out
+from baselines._path import choose_on_path, compress, partial_out
 from baselines._stepwise import Step, stepwise_path, stop_classical
 from baselines.backward import select_backward
 from baselines.forward import select_forward
 from baselines.orthogonal import select_orthogonal
-from baselines.sindy import _our_name
+from baselines.sindy import _our_name, sr3_supports, threshold_sweep
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.model.terms import evaluate
 from nlrdm.nonlinear.library import build_library
@@ -268,6 +271,28 @@ def test_sindy_sr3_threshold_rule_is_a_hard_threshold_on_the_relaxed_coefficient
     selection = select_sindy_sr3(problem, rule="threshold", threshold=0.02)
     assert set(selection.terms) == set(TRUE_TERMS)
     assert selection.details["not_converged"] == 0
+
+
+@pytest.mark.parametrize("max_iter", [1000, 15])
+def test_sr3_sweep_at_once_gives_pysindy_sr3_fits_supports_and_convergence_threshold_by_threshold(
+        max_iter):
+    """Reference: pysindy's own SR3.fit, run alone at each threshold of the sweep (max_iter 15
+    leaves most runs unconverged, 1000 most converged)."""
+    for problem in (_problem(noise=0.05), _problem(seed=3, noise=0.3, correlated=True),
+                    _duffing_record()[5]):
+        residual = compress(partial_out(problem))
+        thresholds = threshold_sweep(residual.theta, residual.y, 30)
+        optimizer = ps.SR3(regularizer="L0", relax_coeff_nu=1.0, max_iter=max_iter, unbias=True)
+        supports, converged = sr3_supports(residual, optimizer, thresholds)
+        for value, support, done in zip(thresholds, supports, converged, strict=True):
+            alone = ps.SR3(regularizer="L0", relax_coeff_nu=1.0, max_iter=max_iter, unbias=True,
+                           reg_weight_lam=ps.SR3.calculate_l0_weight(value, 1.0))
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", ConvergenceWarning)
+                alone.fit(residual.theta, residual.y)
+            assert support == tuple(np.flatnonzero(alone.coef_[0]))
+            assert done == (not any(w.category is ConvergenceWarning for w in caught))
+        assert len(set(supports)) >= 3 and (max_iter == 1000 or not converged.all())
 
 
 def test_sindy_ssr_inflection_rule_returns_a_model_from_its_history(problem):

@@ -1,4 +1,4 @@
-"""Tests of study.bench's simulation and identify sections: JSON rows and correctness, no timing."""
+"""Tests of study.bench's simulation, identify and SR3 sections: JSON rows and correctness, no timing."""
 
 import json
 
@@ -95,3 +95,10 @@ def test_rules_are_reached_through_python_m_study_bench(monkeypatch, capsys):
     assert json.loads(capsys.readouterr().out) == result
     assert main(["bench", "--rules"]) == 0
     assert "0.05" in capsys.readouterr().out
+
+
+def test_sr3_rows_check_the_sweep_at_once_against_pysindy_fit_by_fit():
+    rows = bench.bench_sr3(quick=True)
+    assert [row["n_terms"] for row in rows] == [10]
+    assert all(row["identical"] and row["thresholds"] > 30 for row in rows)
+    assert "SINDy's SR3 sweep" in bench.print_bench({"sr3": rows})

@@ -5,7 +5,8 @@
 function in :data:`SECTIONS` returning a list of JSON rows:
 
 * ``exhaustive``, ``branch_and_bound``, ``identify`` -- :mod:`study.bench.search`;
-* ``simulation`` -- :mod:`study.bench.simulation`.
+* ``simulation`` -- :mod:`study.bench.simulation`;
+* ``sr3`` -- :mod:`study.bench.baselines` (SINDy's SR3 threshold sweep).
 
 The systems they run on, with known true terms, are :mod:`study.bench.systems`; how time is taken,
 :mod:`study.bench.timing`. :func:`bench_section` is the report's speed section and the rule check.
@@ -18,6 +19,7 @@ from collections.abc import Callable
 
 import numba
 
+from study.bench.baselines import bench_sr3, sr3_lines
 from study.bench.rules import run_rule_check
 from study.bench.search import bench_branch_and_bound, bench_exhaustive, bench_identify
 from study.bench.simulation import SIM_TARGET_ERROR, bench_simulation
@@ -26,7 +28,8 @@ from study.bench.systems import SIM_FS_HZ
 SECTIONS: dict[str, Callable[[bool], list[dict]]] = {"exhaustive": bench_exhaustive,
                                                      "branch_and_bound": bench_branch_and_bound,
                                                      "simulation": bench_simulation,
-                                                     "identify": bench_identify}
+                                                     "identify": bench_identify,
+                                                     "sr3": bench_sr3}
 """Benchmark sections: name -> function(quick) returning JSON rows."""
 
 
@@ -58,6 +61,7 @@ def print_bench(result: dict) -> str:
                          f"{' '.join(row['chosen'])}")
     lines += _simulation_lines(result.get("simulation", []))
     lines += _identify_lines(result.get("identify", []))
+    lines += sr3_lines(result.get("sr3", []))
     return "\n".join(lines)
 
 
@@ -139,7 +143,7 @@ def bench_section(quick: bool = False) -> tuple[str, dict]:
     result = run_bench(quick)
     rules = run_rule_check(noises=(0.1, 1.0, 5.0), seeds=(0, 1)) if quick else run_rule_check()
     text = "\n".join([
-        "## Speed: exhaustive search, branch and bound, simulation", "",
+        "## Speed: exhaustive search, branch and bound, simulation, SR3 sweep", "",
         "Measured side by side in one run by `python -m study bench"
         f"{' --quick' if quick else ''}` on this machine (its load average is printed: the cores "
         "are shared). The plain loop is timed on a sample of subsets and extrapolated; "
