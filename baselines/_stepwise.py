@@ -2,10 +2,15 @@
 
 As in scikit-learn's ``SequentialFeatureSelector``: forward starts from the empty mask and sets
 one entry per step, backward starts from the full mask and clears one; in both the flip chosen is
-the one that leaves the smallest training residual sum of squares (statsmodels OLS, forced
-columns always in). For OLS this is also the classical choice by p-value: the F statistic of a
-single term is ``delta RSS / sigma^2``, so the term added with the most reduction has the smallest
-p-value, and the term removed with the least increase has the largest.
+the one that leaves the smallest training residual sum of squares (forced columns always in). For
+OLS this is also the classical choice by p-value: the F statistic of a single term is
+``delta RSS / sigma^2``, so the term added with the most reduction has the smallest p-value, and
+the term removed with the least increase has the largest.
+
+The trial fits of a step only compare residual sums of squares, so they are least squares on the
+QR-compressed design (``n + 1`` rows, the same RSS for every subset as the whole training half);
+the model each step keeps is fitted by statsmodels OLS on the training half, whose p-values and
+BIC the classical rules read.
 """
 
 from __future__ import annotations
@@ -67,17 +72,15 @@ def stepwise_path(problem: RegressionProblem, direction: str) -> list[Step]:
     mask = np.full(problem.n_candidates, not forward)
     current = _ols(design, y, n_forced, mask)
     path = [Step(_columns(mask), -1, float("nan"), float(current.bic))]
+    compressed = _compressed(design, y)
     for _ in range(problem.n_candidates):
         flips = np.flatnonzero(mask != forward)
-        trials = [_ols(design, y, n_forced, _flipped(mask, j)) for j in flips]
-        best = int(np.argmin([fit.ssr for fit in trials]))
-        changed = int(flips[best])
+        rss = [_rss(*compressed, n_forced, _flipped(mask, j)) for j in flips]
+        changed = int(flips[int(np.argmin(rss))])
         new_mask = _flipped(mask, changed)
-        if forward:
-            pvalue = _pvalue(trials[best], new_mask, changed, n_forced)
-        else:
-            pvalue = _pvalue(current, mask, changed, n_forced)
-        mask, current = new_mask, trials[best]
+        fit = _ols(design, y, n_forced, new_mask)
+        pvalue = _pvalue(*((fit, new_mask) if forward else (current, mask)), changed, n_forced)
+        mask, current = new_mask, fit
         path.append(Step(_columns(mask), changed, pvalue, float(current.bic)))
     return path
 
@@ -143,6 +146,25 @@ def _ols(design: np.ndarray, y: np.ndarray, n_forced: int, mask: np.ndarray):
     """
     keep = np.concatenate([np.ones(n_forced, dtype=bool), mask])
     return sm.OLS(y, design[:, keep], hasconst=False).fit()
+
+
+def _compressed(design: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """``R``, ``Q^T y`` and ``|y - Q Q^T y|^2`` of the reduced QR ``design = Q R``: for every
+    coefficient vector ``b`` on any subset of columns, ``|y - design b|^2 = |Q^T y - R b|^2`` plus
+    the last term."""
+    q, r = np.linalg.qr(design)
+    projected = q.T @ y
+    rest = y - q @ projected
+    return r, projected, float(rest @ rest)
+
+
+def _rss(r: np.ndarray, projected: np.ndarray, rest: float, n_forced: int,
+         mask: np.ndarray) -> float:
+    """Training RSS of the least-squares fit of the forced columns plus the masked candidates."""
+    keep = np.concatenate([np.ones(n_forced, dtype=bool), mask])
+    columns = r[:, keep]
+    residual = projected - columns @ np.linalg.lstsq(columns, projected, rcond=None)[0]
+    return float(residual @ residual) + rest
 
 
 def _pvalue(fit, mask: np.ndarray, column: int, n_forced: int) -> float:

@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pysindy as ps
 import pytest
+import statsmodels.api as sm
 from scipy.integrate import solve_ivp
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.feature_selection import SequentialFeatureSelector
@@ -25,7 +26,14 @@ from baselines import (
     select_sindy_ssr,
 )
 from baselines._path import choose_on_path, compress, partial_out
-from baselines._stepwise import Step, stepwise_path, stop_classical
+from baselines._stepwise import (
+    Step,
+    _compressed,
+    _rss,
+    _scaled_training,
+    stepwise_path,
+    stop_classical,
+)
 from baselines.backward import select_backward
 from baselines.forward import select_forward
 from baselines.orthogonal import select_orthogonal
@@ -184,6 +192,16 @@ def test_forward_path_matches_sklearn_sequential_feature_selector():
             direction="forward", scoring="neg_mean_squared_error", cv=[(rows, rows)])
         selector.fit(residual.theta, residual.y)
         assert tuple(np.flatnonzero(selector.get_support())) == path[size].columns
+
+
+def test_stepwise_trial_rss_on_the_compressed_design_is_statsmodels_ols_ssr_for_any_subset():
+    problem = _problem(noise=0.05, correlated=True)
+    design, y = _scaled_training(problem)
+    compressed = _compressed(design, y)
+    rng = np.random.default_rng(1)
+    for mask in [np.zeros(10, bool), np.ones(10, bool), *(rng.random((8, 10)) < 0.5)]:
+        reference = sm.OLS(y, design[:, np.concatenate([[True, True], mask])]).fit().ssr
+        assert _rss(*compressed, 2, mask) == pytest.approx(reference, rel=1e-9)
 
 
 def test_backward_path_matches_sklearn_sequential_feature_selector():
