@@ -792,6 +792,18 @@ def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None,
     return rows
 
 
+def compile_kernels() -> None:
+    """Compile the compiled kernels a dataset's evaluation uses, or load them from numba's cache.
+
+    Both rigs' simulation, the search and the windowed simulation error, on one small evaluation
+    per rig. Run once before worker processes start: on a fresh clone each worker would
+    otherwise compile the same kernels itself (about 40 s of CPU each), and they then load what
+    this call wrote to the cache.
+    """
+    for rig in RIGS:
+        evaluate_spec(DatasetSpec(rig=rig, mode=1), ("exhaustive",), (("simulation", "random"),))
+
+
 def is_default_variant(score: Score) -> bool:
     """Whether a score's model was chosen by the equation rule on the random half split."""
     return (score.rule, score.split) == DEFAULT_VARIANT

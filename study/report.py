@@ -23,6 +23,7 @@ from nlrdm.linear.modal import ModalModel
 from study import calibration, comparison, diagnosis, identification, linear_stage, rig_report
 from study.bench import bench_section
 from study.f16 import report as f16_report
+from study.harness import compile_kernels
 
 ORDER = ("rig", "linear_stage", "identification", "calibration", "comparison", "diagnosis",
          "bench", "f16")
@@ -34,8 +35,10 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
 
     The comparison (the largest section, spread over the cores by its own workers) and the F-16
     section (independent of the rest) each run in a separate process while the other sections
-    run in this one; the speed benchmark runs last, alone, so that its timings are not taken on a
-    machine busy with the comparison. ``results.json`` keeps each section's wall-clock and CPU
+    run in this one; the compiled kernels are compiled (or loaded from numba's cache) here
+    first, while the F-16 section starts, so that the comparison's workers load them instead of
+    each compiling them again; the speed benchmark runs last, alone, so that its timings are not
+    taken on a machine busy with the comparison. ``results.json`` keeps each section's wall-clock and CPU
     seconds under ``timings`` (CPU of a section's own workers included).
 
     Parameters
@@ -59,8 +62,10 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
     # time on a busy machine); the benchmark keeps its own settings
     with (threadpool_limits(limits=1),
           ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn")) as pool):
-        compared = pool.submit(_comparison_section, out, quick)
         real = pool.submit(_f16_section, out)
+        with _timed(timings, "kernels"):
+            compile_kernels()
+        compared = pool.submit(_comparison_section, out, quick)
         for name, run in (("rig", lambda: rig_report.section(out)),
                           ("linear_stage", lambda: linear_stage.section(out, quick=quick)),
                           ("identification", lambda: identification.section(
