@@ -89,12 +89,18 @@ def compress(residual: Residualised) -> Residualised:
     returns the same coefficients (to rounding), at a cost that no longer grows with the record.
     Columns and target keep their unit norms.
     """
-    q, r = np.linalg.qr(residual.theta)
-    projected = q.T @ residual.y
-    rest = float(np.linalg.norm(residual.y - q @ projected))
-    theta = np.vstack([r, np.zeros((1, r.shape[1]))])
-    return Residualised(theta, np.append(projected, rest), residual.column_norms,
-                        residual.target_norm)
+    theta, y = compressed_rows(residual.theta, residual.y)
+    return Residualised(theta, y, residual.column_norms, residual.target_norm)
+
+
+def compressed_rows(theta: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``[R; 0]`` and ``[Q^T y; |y - Q Q^T y|]`` of the reduced QR ``theta = Q R``, ``y`` of
+    shape (N,) or (N, 1): the same least squares as ``theta``, ``y`` in ``n + 1`` rows, the same
+    column norms (:func:`compress`)."""
+    q, r = np.linalg.qr(theta)
+    projected = q.T @ y
+    rest = np.linalg.norm(y - q @ projected, axis=0)
+    return np.vstack([r, np.zeros((1, r.shape[1]))]), np.concatenate([projected, rest[None]])
 
 
 def choose_on_path(sizes: Sequence[int], nmse_valid: Sequence[float],

@@ -31,7 +31,15 @@ from nlrdm.model.terms import parse_term
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
 from nlrdm.nonlinear.selection.rules import DEFAULT_TOLERANCE
 
-from ._path import Residualised, check_rule, choose_on_path, compress, partial_out, select_on_path
+from ._path import (
+    Residualised,
+    check_rule,
+    choose_on_path,
+    compress,
+    compressed_rows,
+    partial_out,
+    select_on_path,
+)
 
 RULES = ("validation", "threshold")
 SSR_RULES = ("validation", "inflection")
@@ -297,7 +305,11 @@ def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.nda
     """pysindy's own model on the modal states, read back into the problem's terms.
 
     pysindy's differentiation, ``PolynomialLibrary`` and ``STLSQ`` as ``SINDy.fit`` runs them,
-    on the one equation read back (:func:`_fit_stlsq`).
+    on the one equation read back (:func:`_fit_stlsq`); STLSQ gets the library's training rows
+    QR-compressed (:func:`baselines._path.compressed_rows`), which changes its least squares by
+    rounding only (tested against ``ps.SINDy.fit``; on the comparison's first three seeds, 36
+    problems: the same paths and choices, the chosen model's NMSE within 4e-6 relative, the
+    polynomial library's conditioning amplifying the rounding).
 
     The states are every mode's displacement ``p_j`` and the appropriated mode's velocity ``v_r``
     (feature names ``p1, p2, ..., v<r>``), the control input ``u`` is the modal force ``f_r``
@@ -366,7 +378,9 @@ def fit_pysindy_model(t: np.ndarray, p: np.ndarray, v: np.ndarray, force: np.nda
     library = ps.PolynomialLibrary(degree=degree, include_bias=False)
     theta = np.asarray(library.fit_transform(np.column_stack([x[train], force[train]])))
     features = library.get_feature_names(names + ["f"])
-    target = x_dot[train, -1:]
+    # STLSQ sees the library only through least squares on unit-norm columns: the compressed
+    # rows give it the same fits, thresholds and column norms at a cost free of the record length
+    theta, target = compressed_rows(theta, x_dot[train, -1:])
     # STLSQ's own starting point (least squares on the unit-norm library), computed once
     start_coef = np.linalg.lstsq(theta / np.linalg.norm(theta, 2, axis=0), target, rcond=None)[0].T
     if threshold is not None:

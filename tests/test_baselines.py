@@ -380,6 +380,31 @@ def test_pysindy_model_recovers_the_modal_equation_with_its_own_differentiation(
     json.dumps(selection.details, allow_nan=False)
 
 
+def test_pysindy_model_is_pysindys_own_sindy_fit_on_the_training_rows(duffing):
+    """Reference: ps.SINDy fitted as a user would (the whole record's derivatives, the training
+    rows, the force as control input) at the threshold the validation sweep chose."""
+    t, p, v, force, mass, problem, _ = duffing
+    chosen = fit_pysindy_model(t, p, v, force, mass, 1, problem)
+    fixed = fit_pysindy_model(t, p, v, force, mass, 1, problem, threshold=chosen.details["threshold"])
+    x = np.column_stack([p, v[:, 0]])
+    train = problem.train
+    model = ps.SINDy(optimizer=ps.STLSQ(threshold=chosen.details["threshold"], alpha=0.0,
+                                        normalize_columns=True, max_iter=100),
+                     feature_library=ps.PolynomialLibrary(degree=3, include_bias=False))
+    model.fit(x[train], t=t[1] - t[0], x_dot=ps.FiniteDifference()(x, t)[train], u=force[train],
+              feature_names=["p1", "p2", "v1", "f"])
+    row = model.coefficients()[-1]
+    assert fixed.terms == chosen.terms and fixed.forced == pytest.approx(chosen.forced, rel=1e-12)
+    assert fixed.details["equation"] == chosen.details["equation"]
+    features = model.get_feature_names()
+    theirs = {name: -mass * xi for name, xi in zip(features, row, strict=True) if xi != 0.0}
+    assert set(theirs) == {"v1", "p1", "f", "p1^3", "p1^2 p2"}
+    assert fixed.forced["c"] == pytest.approx(theirs["v1"], rel=1e-6)
+    assert fixed.forced["k"] == pytest.approx(theirs["p1"], rel=1e-6)
+    assert fixed.coefficients["p1^3"] == pytest.approx(theirs["p1^3"], rel=1e-6)
+    assert fixed.coefficients["p1^2*p2"] == pytest.approx(theirs["p1^2 p2"], rel=1e-6)
+
+
 def test_pysindy_fixed_threshold_is_the_classical_rule_and_can_drop_damping(duffing):
     t, p, v, force, mass, problem, _ = duffing
     loose = fit_pysindy_model(t, p, v, force, mass, 1, problem, threshold=1e6,
