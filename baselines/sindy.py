@@ -191,7 +191,7 @@ def _stlsq_support(residual: Residualised, optimizer: ps.STLSQ,
 
 
 def sr3_supports(residual: Residualised, optimizer: ps.SR3, thresholds: np.ndarray
-                  ) -> tuple[list[tuple[int, ...]], np.ndarray]:
+                 ) -> tuple[list[tuple[int, ...]], np.ndarray]:
     """Supports pysindy's L0 SR3 keeps at each threshold, and whether each run converged.
 
     pysindy's ``SR3._reduce`` for every threshold at once: from the least-squares start,
