@@ -793,7 +793,7 @@ def evaluate_spec(spec: DatasetSpec, methods: Sequence[str] | None = None,
 
 
 def compile_kernels() -> None:
-    """Compile the compiled kernels a dataset's evaluation uses, or load them from numba's cache.
+    """Compile the numba kernels a dataset's evaluation uses, or load them from numba's cache.
 
     Both rigs' simulation, the search and the windowed simulation error, on one small evaluation
     per rig. Run once before worker processes start: on a fresh clone each worker would

@@ -35,11 +35,11 @@ def write_report(out_dir: str | Path = "reports", quick: bool = False) -> Path:
 
     The comparison (the largest section, spread over the cores by its own workers) and the F-16
     section (independent of the rest) each run in a separate process while the other sections
-    run in this one; the compiled kernels are compiled (or loaded from numba's cache) here
-    first, while the F-16 section starts, so that the comparison's workers load them instead of
-    each compiling them again; the speed benchmark runs last, alone, so that its timings are not
-    taken on a machine busy with the comparison. ``results.json`` keeps each section's wall-clock and CPU
-    seconds under ``timings`` (CPU of a section's own workers included).
+    run in this one; the numba kernels are compiled (or loaded from numba's cache) here first,
+    while the F-16 section starts, so that the comparison's workers load them instead of each
+    compiling them again; the speed benchmark runs last, alone, so that its timings are not taken
+    on a machine busy with the comparison. ``results.json`` keeps each section's wall-clock and
+    CPU seconds under ``timings`` (CPU of a section's own workers included).
 
     Parameters
     ----------

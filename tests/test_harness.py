@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -212,3 +214,21 @@ def test_simulation_rule_picks_the_smallest_path_model_within_tolerance_of_the_b
     smallest = min(path.sizes[i] for i in ok)
     assert path.sizes[path.simulation_choice] == smallest
     assert choose_by_simulation_on_path(path.sizes, path.errors, 0) == path.simulation_choice
+
+
+def test_compile_kernels_compiles_every_kernel_the_comparison_runs():
+    """Reference: numba's own record of the signatures a fresh process holds after the call
+    alone (compiled, or loaded from the cache): the wing's Newmark, the replica's RK4, the
+    windowed error and the exhaustive search's walk."""
+    code = ("import study.harness as h; h.compile_kernels()\n"
+            "from study.rigs.newmark import _newmark\n"
+            "from nlrdm.simulation.rk4 import _modal_rk4\n"
+            "from nlrdm.simulation.shooting import _windows_sse\n"
+            "from nlrdm.nonlinear.selection import exhaustive\n"
+            "walks = [f for f in vars(exhaustive).values() if hasattr(f, 'signatures')]\n"
+            "kernels = [_newmark, _modal_rk4, _windows_sse, *walks]\n"
+            "print(len(walks), all(k.signatures for k in kernels if k not in walks),"
+            " any(w.signatures for w in walks))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    count, kernels, walks = done.stdout.split()
+    assert int(count) > 0 and kernels == "True" and walks == "True"
