@@ -24,7 +24,7 @@ import statsmodels.api as sm
 from nlrdm.errors import IdentificationError
 from nlrdm.nonlinear.regression import RegressionProblem, Selection
 
-from ._path import check_rule, select_on_path
+from ._path import check_rule, compressed_rows, select_on_path
 
 RULES = ("validation", "pvalue", "bic")
 
@@ -72,7 +72,7 @@ def stepwise_path(problem: RegressionProblem, direction: str) -> list[Step]:
     mask = np.full(problem.n_candidates, not forward)
     current = _ols(design, y, n_forced, mask)
     path = [Step(_columns(mask), -1, float("nan"), float(current.bic))]
-    compressed = _compressed(design, y)
+    compressed = compressed_rows(design, y)
     for _ in range(problem.n_candidates):
         flips = np.flatnonzero(mask != forward)
         rss = [_rss(*compressed, n_forced, _flipped(mask, j)) for j in flips]
@@ -148,23 +148,13 @@ def _ols(design: np.ndarray, y: np.ndarray, n_forced: int, mask: np.ndarray):
     return sm.OLS(y, design[:, keep], hasconst=False).fit()
 
 
-def _compressed(design: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """``R``, ``Q^T y`` and ``|y - Q Q^T y|^2`` of the reduced QR ``design = Q R``: for every
-    coefficient vector ``b`` on any subset of columns, ``|y - design b|^2 = |Q^T y - R b|^2`` plus
-    the last term."""
-    q, r = np.linalg.qr(design)
-    projected = q.T @ y
-    rest = y - q @ projected
-    return r, projected, float(rest @ rest)
-
-
-def _rss(r: np.ndarray, projected: np.ndarray, rest: float, n_forced: int,
-         mask: np.ndarray) -> float:
-    """Training RSS of the least-squares fit of the forced columns plus the masked candidates."""
+def _rss(theta: np.ndarray, y: np.ndarray, n_forced: int, mask: np.ndarray) -> float:
+    """Training RSS of the least-squares fit of the forced columns plus the masked candidates,
+    on the compressed rows of :func:`baselines._path.compressed_rows`."""
     keep = np.concatenate([np.ones(n_forced, dtype=bool), mask])
-    columns = r[:, keep]
-    residual = projected - columns @ np.linalg.lstsq(columns, projected, rcond=None)[0]
-    return float(residual @ residual) + rest
+    columns = theta[:, keep]
+    residual = y - columns @ np.linalg.lstsq(columns, y, rcond=None)[0]
+    return float(residual @ residual)
 
 
 def _pvalue(fit, mask: np.ndarray, column: int, n_forced: int) -> float:

@@ -25,10 +25,9 @@ from baselines import (
     select_sindy_sr3,
     select_sindy_ssr,
 )
-from baselines._path import choose_on_path, compress, partial_out
+from baselines._path import choose_on_path, compress, compressed_rows, partial_out
 from baselines._stepwise import (
     Step,
-    _compressed,
     _rss,
     _scaled_training,
     stepwise_path,
@@ -197,7 +196,7 @@ def test_forward_path_matches_sklearn_sequential_feature_selector():
 def test_stepwise_trial_rss_on_the_compressed_design_is_statsmodels_ols_ssr_for_any_subset():
     problem = _problem(noise=0.05, correlated=True)
     design, y = _scaled_training(problem)
-    compressed = _compressed(design, y)
+    compressed = compressed_rows(design, y)
     rng = np.random.default_rng(1)
     for mask in [np.zeros(10, bool), np.ones(10, bool), *(rng.random((8, 10)) < 0.5)]:
         reference = sm.OLS(y, design[:, np.concatenate([[True, True], mask])]).fit().ssr
