@@ -237,7 +237,7 @@ def sr3_supports(residual: Residualised, optimizer: ps.SR3, thresholds: np.ndarr
         done = np.sqrt(np.sum((sparse - last) ** 2, axis=0)) / nu < optimizer.tol
         converged[active[done]] = True
         active = active[~done]
-    return [_support(column * (np.abs(column) > 1e-14)) for column in coef.T], converged
+    return [_support(np.abs(column) > 1e-14) for column in coef.T], converged
 
 
 @_UNCHECKED

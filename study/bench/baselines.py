@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 import pysindy as ps
+from sklearn.base import clone
 from sklearn.exceptions import ConvergenceWarning
 from threadpoolctl import threadpool_limits
 
@@ -38,22 +39,25 @@ def _sr3_row(n_terms: int, quick: bool) -> dict:
         (supports, converged), seconds, cpu = median_timed(
             lambda: sr3_supports(residual, optimizer, thresholds), 3 if quick else 7)
         alone, naive, naive_cpu = median_timed(
-            lambda: [_fit_alone(residual, value) for value in thresholds], 1 if quick else 3)
+            lambda: [_fit_alone(residual, optimizer, value) for value in thresholds],
+            1 if quick else 3)
     return {"n_terms": n_terms, "thresholds": int(thresholds.size),
             "not_converged": int(np.sum(~converged)), "seconds": seconds, "cpu_seconds": cpu,
             "pysindy_seconds": naive, "pysindy_cpu_seconds": naive_cpu,
             "identical": alone == list(zip(supports, converged.tolist()))}
 
 
-def _fit_alone(residual: Residualised, threshold: float) -> tuple[tuple[int, ...], bool]:
-    """pysindy's SR3 fitted at one threshold: its support and whether it converged."""
-    optimizer = ps.SR3(regularizer="L0", relax_coeff_nu=1.0, max_iter=1000, unbias=True,
-                       reg_weight_lam=ps.SR3.calculate_l0_weight(threshold, 1.0))
+def _fit_alone(residual: Residualised, optimizer: ps.SR3,
+               threshold: float) -> tuple[tuple[int, ...], bool]:
+    """``optimizer`` fitted by pysindy at one threshold: its support and whether it converged."""
+    fitted = clone(optimizer)
+    # pysindy's set_params returns None, unlike scikit-learn's
+    fitted.set_params(reg_weight_lam=fitted.calculate_l0_weight(threshold, fitted.relax_coeff_nu))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ConvergenceWarning)
-        optimizer.fit(residual.theta, residual.y)
+        fitted.fit(residual.theta, residual.y)
     converged = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
-    return tuple(int(j) for j in np.flatnonzero(optimizer.coef_[0])), converged
+    return tuple(int(j) for j in np.flatnonzero(fitted.coef_[0])), converged
 
 
 def sr3_lines(rows: list[dict]) -> list[str]:
