@@ -7,7 +7,7 @@ Eq. 10 on a random half split → exhaustive structure search → modal equation
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -111,23 +111,60 @@ class Identification:
 
 
 def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence[Term],
-                       seed: int, split: str = "random") -> RegressionProblem:
+                       seed: int, split: str = "random",
+                       columns: BandLimitedColumns | None = None) -> RegressionProblem:
     """Eq. 10 as a regression on the window's samples, split in random halves or blocks.
 
     Target ``f_r - m_r a_r`` and candidate columns are band-limited with the integration's band,
-    so that both sides of the equation lost the same content.
+    so that both sides of the equation lost the same content. ``columns``: the record's
+    band-limited columns kept from earlier problems of the same record (each computed once).
     """
-    r = record.mode - 1
-    dt = record.t[1] - record.t[0]
+    columns = columns or BandLimitedColumns(record, states)
     rows = np.flatnonzero(states.window)
-    target = band_limit(record.force[:, r] - record.mass[r] * record.accel[:, r], dt, states.band_hz)
-    theta = band_limit(evaluate(terms, states.p, states.v), dt, states.band_hz) if terms else \
-        np.zeros((len(target), 0))
+    target, theta = columns.target(), columns.theta(terms)
     train, valid = split_samples(len(rows), seed, split)
+    r = record.mode - 1
     return RegressionProblem(
         theta=theta[rows], y=target[rows],
         forced=np.column_stack([states.v_band[rows, r], states.p_band[rows, r]]),
         names=tuple(t.name for t in terms), forced_names=("c", "k"), train=train, valid=valid)
+
+
+@dataclass
+class BandLimitedColumns:
+    """One record's band-limited target and candidate columns, each computed once.
+
+    A term's column depends on the record and the term alone, so problems of the same record
+    with other terms (a free parameter tried at many values) share every unchanged column.
+    Band-limiting a column alone gives exactly the numbers it gets among others.
+    """
+
+    record: ModalRecord
+    states: ModalStates
+    _columns: dict[str, np.ndarray] = field(default_factory=dict)
+    _target: np.ndarray | None = None
+
+    def target(self) -> np.ndarray:
+        """``f_r - m_r a_r``, band-limited, shape (N,)."""
+        if self._target is None:
+            r, record = self.record.mode - 1, self.record
+            self._target = band_limit(record.force[:, r] - record.mass[r] * record.accel[:, r],
+                                      self._dt(), self.states.band_hz)
+        return self._target
+
+    def theta(self, terms: Sequence[Term]) -> np.ndarray:
+        """The terms' band-limited columns, shape (N, len(terms))."""
+        todo = list({t.name: t for t in terms if t.name not in self._columns}.values())
+        if todo:
+            fresh = band_limit(evaluate(todo, self.states.p, self.states.v), self._dt(),
+                               self.states.band_hz)
+            self._columns.update({t.name: fresh[:, j] for j, t in enumerate(todo)})
+        if not terms:
+            return np.zeros((self.record.t.size, 0))
+        return np.column_stack([self._columns[t.name] for t in terms])
+
+    def _dt(self) -> float:
+        return float(self.record.t[1] - self.record.t[0])
 
 
 def candidate_terms(record: ModalRecord | Sequence[ModalRecord],
@@ -157,10 +194,11 @@ def _best_parameter(records: tuple[ModalRecord, ...], states: tuple[ModalStates,
     """The parameter of ``name`` that fits best with the whole library in the model."""
     others = [e for e in effects if not effect(e).parameter or e in known]
     mode = records[0].mode
+    kept = [BandLimitedColumns(r, s) for r, s in zip(records, states)]
 
     def score(value: float) -> float:
         terms = build_library(others + [name], modes, mode, {**known, name: value})
-        problem = joint_problem(records, states, terms, seed, split, balance)
+        problem = joint_problem(records, states, terms, seed, split, balance, kept)
         columns = list(range(problem.n_candidates))
         try:
             return problem.score(columns, problem.fit(columns))
@@ -172,13 +210,17 @@ def _best_parameter(records: tuple[ModalRecord, ...], states: tuple[ModalStates,
 
 def joint_problem(records: Sequence[ModalRecord], states: Sequence[ModalStates],
                   terms: Sequence[Term], seed: int, split: str = "random",
-                  balance: bool = False) -> RegressionProblem:
+                  balance: bool = False,
+                  columns: Sequence[BandLimitedColumns] | None = None) -> RegressionProblem:
     """Eq. 10 on every record, rows stacked, each record split on its own.
 
     With ``balance``, each record's rows are divided by the RMS of its target, so that every
     record (a low test level as much as a high one) weighs the same in the least squares.
+    ``columns``: each record's :class:`BandLimitedColumns` kept from earlier problems.
     """
-    problems = [regression_problem(r, s, terms, seed, split) for r, s in zip(records, states)]
+    columns = columns or [None] * len(records)
+    problems = [regression_problem(r, s, terms, seed, split, c)
+                for r, s, c in zip(records, states, columns)]
     return stack(problems, balance)
 
 
