@@ -21,10 +21,8 @@ from time import perf_counter
 
 import numpy as np
 import pysindy as ps
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import LinAlgError, LinAlgWarning, cho_factor, cho_solve, solve
 from sklearn import config_context
-from sklearn.base import clone
-from sklearn.exceptions import ConvergenceWarning
 
 from nlrdm.errors import OptionError
 from nlrdm.model.terms import parse_term
@@ -60,8 +58,9 @@ def select_sindy(problem: RegressionProblem, rule: str = "validation", threshold
     STLSQ is run on the residualised, unit-norm candidates (forced columns partialled out, never
     thresholded) for a sweep of thresholds: ``n_thresholds`` values spaced geometrically from a
     tenth of the smallest to just above the largest least-squares coefficient, plus the midpoints
-    between consecutive sorted coefficient magnitudes. Each threshold gives a support; the model is
-    taken by ``rule``:
+    between consecutive sorted coefficient magnitudes (every threshold run by
+    :func:`stlsq_supports`, pysindy's STLSQ without its per-fit overhead). Each threshold gives a
+    support; the model is taken by ``rule``:
 
     - ``"validation"`` (default, shared by every method): the smallest support on the sweep whose
       validation NMSE is within ``best * (1 + relative) + absolute`` of the best
@@ -154,11 +153,8 @@ def _select_thresholded(problem: RegressionProblem, method: str, optimizer: ps.S
     residual = compress(partial_out(problem))
     thresholds = (np.array([threshold]) if rule == "threshold"
                   else threshold_sweep(residual.theta, residual.y, n_thresholds))
-    if isinstance(optimizer, ps.SR3):
-        path, converged = sr3_supports(residual, optimizer, thresholds)
-    else:
-        path, converged = zip(*(_stlsq_support(residual, optimizer, value)
-                                for value in thresholds))
+    sweep = sr3_supports if isinstance(optimizer, ps.SR3) else stlsq_supports
+    path, converged = sweep(residual, optimizer, thresholds)
     details = dict(details, thresholds=thresholds.tolist(),
                    not_converged=int(np.sum(~np.asarray(converged))))
     if rule == "threshold":
@@ -167,27 +163,84 @@ def _select_thresholded(problem: RegressionProblem, method: str, optimizer: ps.S
     return select_on_path(problem, method, list(path), start, tolerance, details)
 
 
-def _stlsq_support(residual: Residualised, optimizer: ps.STLSQ,
-                   threshold: float) -> tuple[tuple[int, ...], bool]:
-    """Support pysindy's STLSQ keeps at one threshold, and whether it converged.
+def stlsq_supports(residual: Residualised, optimizer: ps.STLSQ, thresholds: np.ndarray
+                   ) -> tuple[list[tuple[int, ...]], np.ndarray]:
+    """Supports pysindy's STLSQ keeps at each threshold, and whether each run converged.
 
-    An empty support is a valid answer: STLSQ's warning that the threshold removed every term is
-    silenced.
+    pysindy's ``STLSQ.fit`` and ``STLSQ._reduce`` without their per-fit overhead (input checks,
+    axes arrays, warnings; a millisecond a ridge solve on these few rows): from the
+    least-squares start, the ridge fit on the kept columns, then the columns whose coefficient
+    is at least the threshold, until no column is dropped, the kept set repeats, or every
+    column is gone (converged), or ``n + 2`` iterations (``max_iter``, as :func:`select_sindy`
+    sets it; not converged: a dropped column never returns, so that limit is only a guard).
+    The ridge fit is scikit-learn's ``ridge_regression`` as STLSQ calls it (:func:`_ridge_fit`);
+    thresholds that reach the same kept set share its fit. The supports and convergence flags
+    are those of ``STLSQ.fit`` at each threshold alone (tested).
+
+    Parameters
+    ----------
+    residual : Residualised
+        The (compressed) residualised problem.
+    optimizer : pysindy.STLSQ
+        Its ``alpha`` (ridge penalty) is used.
+    thresholds : ndarray, shape (T,)
+        Thresholds on the coefficients.
+
+    Returns
+    -------
+    supports : list of tuple of int
+        Candidate columns kept at each threshold.
+    converged : ndarray of bool, shape (T,)
     """
-    fitted = clone(optimizer)
-    # pysindy's set_params returns None, unlike scikit-learn's
-    fitted.set_params(threshold=threshold, max_iter=residual.theta.shape[1] + 2)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ConvergenceWarning)
-        warnings.filterwarnings("ignore", message="Sparsity parameter is too big")
-        fitted.fit(residual.theta, residual.y)
-    converged = True
-    for caught_warning in caught:
-        if issubclass(caught_warning.category, ConvergenceWarning):
-            converged = False
-        else:
-            warnings.warn(caught_warning.message, caught_warning.category, stacklevel=2)
-    return _support(fitted.coef_), converged
+    x, y = residual.theta, residual.y
+    fits: dict[bytes, np.ndarray] = {}
+
+    def fit(kept: np.ndarray) -> np.ndarray:
+        key = kept.tobytes()
+        if key not in fits:
+            fits[key] = _ridge_fit(np.ascontiguousarray(x[:, kept]), y, optimizer.alpha)
+        return fits[key]
+
+    start = np.linalg.lstsq(x, y, rcond=None)[0] != 0.0
+    runs = [_stlsq_run(fit, start, float(threshold)) for threshold in thresholds]
+    return [support for support, _ in runs], np.array([done for _, done in runs], dtype=bool)
+
+
+def _stlsq_run(fit, start: np.ndarray, threshold: float) -> tuple[tuple[int, ...], bool]:
+    """One threshold's STLSQ iterations (``fit(kept)``: the ridge fit on the kept columns) from
+    the least-squares start, whose nonzero columns are ``start``: the support, and whether it
+    converged."""
+    n = start.size
+    kept, previous, coef = np.ones(n, dtype=bool), start, np.zeros(n)
+    for _ in range(n + 2):
+        if not kept.any():
+            return (), True
+        coef = np.zeros(n)
+        coef[kept] = fit(kept)
+        kept = np.abs(coef) >= threshold
+        coef[~kept] = 0.0
+        if kept.all() or np.array_equal(coef != 0.0, previous):
+            return _support(np.abs(coef) > 1e-14), True
+        previous = coef != 0.0
+    return _support(np.abs(coef) > 1e-14), False
+
+
+def _ridge_fit(x: np.ndarray, y: np.ndarray, alpha: float) -> np.ndarray:
+    """scikit-learn's ``ridge_regression(x, y, alpha)`` for a dense ``x`` with at least as many
+    rows as columns, as its ``"auto"`` solver computes it: the Cholesky solve of
+    ``(x^T x + alpha I) w = x^T y``, or its SVD solver where that matrix is singular."""
+    gram = x.T @ x
+    gram.flat[:: x.shape[1] + 1] += alpha
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", LinAlgWarning)
+            return solve(gram, x.T @ y[:, None], assume_a="pos", overwrite_a=True).ravel()
+    except LinAlgError:
+        u, s, vt = np.linalg.svd(x, full_matrices=False)
+        kept = s > 1e-15
+        d = np.zeros(s.size)
+        d[kept] = s[kept] / (s[kept] ** 2 + alpha)
+        return vt.T @ (d * (u.T @ y))
 
 
 def sr3_supports(residual: Residualised, optimizer: ps.SR3, thresholds: np.ndarray

@@ -36,7 +36,7 @@ from baselines._stepwise import (
 from baselines.backward import select_backward
 from baselines.forward import select_forward
 from baselines.orthogonal import select_orthogonal
-from baselines.sindy import _our_name, sr3_supports, threshold_sweep
+from baselines.sindy import _our_name, sr3_supports, stlsq_supports, threshold_sweep
 from nlrdm.errors import IdentificationError, OptionError
 from nlrdm.model.terms import evaluate
 from nlrdm.nonlinear.library import build_library
@@ -310,6 +310,26 @@ def test_sr3_sweep_at_once_gives_pysindy_sr3_fits_supports_and_convergence_thres
             assert support == tuple(np.flatnonzero(alone.coef_[0]))
             assert done == (not any(w.category is ConvergenceWarning for w in caught))
         assert len(set(supports)) >= 3 and (max_iter == 1000 or not converged.all())
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.05])
+def test_stlsq_sweep_gives_pysindy_stlsq_fits_supports_and_convergence_threshold_by_threshold(
+        alpha):
+    """Reference: pysindy's own STLSQ.fit, alone at each threshold of the sweep, with the
+    iteration limit select_sindy gives it (plain and ridge STLSQ; collinear columns included)."""
+    for problem in (_problem(noise=0.05), _problem(seed=3, noise=0.3, correlated=True),
+                    _duffing_record()[5]):
+        residual = compress(partial_out(problem))
+        thresholds = threshold_sweep(residual.theta, residual.y, 30)
+        supports, converged = stlsq_supports(residual, ps.STLSQ(alpha=alpha), thresholds)
+        for value, support, done in zip(thresholds, supports, converged, strict=True):
+            alone = ps.STLSQ(alpha=alpha, threshold=value, max_iter=residual.theta.shape[1] + 2)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                alone.fit(residual.theta, residual.y)
+            assert support == tuple(np.flatnonzero(alone.coef_[0]))
+            assert done == (not any(w.category is ConvergenceWarning for w in caught))
+        assert len(set(supports)) >= 3 and () in supports
 
 
 def test_sindy_ssr_inflection_rule_returns_a_model_from_its_history(problem):

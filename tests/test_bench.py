@@ -97,8 +97,9 @@ def test_rules_are_reached_through_python_m_study_bench(monkeypatch, capsys):
     assert "0.05" in capsys.readouterr().out
 
 
-def test_sr3_rows_check_the_sweep_at_once_against_pysindy_fit_by_fit():
-    rows = bench.bench_sr3(quick=True)
+@pytest.mark.parametrize("name", ["sr3", "stlsq"])
+def test_sindy_sweep_rows_check_the_sweep_against_pysindy_fit_by_fit(name):
+    rows = bench.SECTIONS[name](quick=True)
     assert [row["n_terms"] for row in rows] == [10]
     assert all(row["identical"] and row["thresholds"] > 30 for row in rows)
-    assert "SINDy's SR3 sweep" in bench.print_bench({"sr3": rows})
+    assert f"SINDy's {name.upper()} sweep" in bench.print_bench({name: rows})

@@ -6,7 +6,7 @@ function in :data:`SECTIONS` returning a list of JSON rows:
 
 * ``exhaustive``, ``branch_and_bound``, ``identify`` -- :mod:`study.bench.search`;
 * ``simulation`` -- :mod:`study.bench.simulation`;
-* ``sr3`` -- :mod:`study.bench.baselines` (SINDy's SR3 threshold sweep).
+* ``sr3``, ``stlsq`` -- :mod:`study.bench.baselines` (SINDy's SR3 and STLSQ threshold sweeps).
 
 The systems they run on, with known true terms, are :mod:`study.bench.systems`; how time is taken,
 :mod:`study.bench.timing`. :func:`bench_section` is the report's speed section and the rule check.
@@ -19,7 +19,7 @@ from collections.abc import Callable
 
 import numba
 
-from study.bench.baselines import bench_sr3, sr3_lines
+from study.bench.baselines import bench_sr3, bench_stlsq, sweep_lines
 from study.bench.rules import run_rule_check
 from study.bench.search import bench_branch_and_bound, bench_exhaustive, bench_identify
 from study.bench.simulation import SIM_TARGET_ERROR, bench_simulation
@@ -29,7 +29,8 @@ SECTIONS: dict[str, Callable[[bool], list[dict]]] = {"exhaustive": bench_exhaust
                                                      "branch_and_bound": bench_branch_and_bound,
                                                      "simulation": bench_simulation,
                                                      "identify": bench_identify,
-                                                     "sr3": bench_sr3}
+                                                     "sr3": bench_sr3,
+                                                     "stlsq": bench_stlsq}
 """Benchmark sections: name -> function(quick) returning JSON rows."""
 
 
@@ -61,7 +62,8 @@ def print_bench(result: dict) -> str:
                          f"{' '.join(row['chosen'])}")
     lines += _simulation_lines(result.get("simulation", []))
     lines += _identify_lines(result.get("identify", []))
-    lines += sr3_lines(result.get("sr3", []))
+    for name in ("sr3", "stlsq"):
+        lines += sweep_lines(name, result.get(name, []))
     return "\n".join(lines)
 
 
