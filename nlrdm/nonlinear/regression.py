@@ -110,6 +110,12 @@ class RegressionProblem:
         Names of the always-in coefficients, normally ``("c", "k")``.
     train, valid : ndarray of int
         Sample indices of the identification and validation halves.
+
+    Notes
+    -----
+    :meth:`fit` and :meth:`score` (on the validation half) remember their answers: the
+    methods of a comparison refit and score the same supports many times over (five times on
+    average). The arrays are never modified in place (the comparison checks it).
     """
 
     theta: np.ndarray
@@ -119,6 +125,8 @@ class RegressionProblem:
     forced_names: tuple[str, ...]
     train: np.ndarray
     valid: np.ndarray
+    _fits: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _scores: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = self.y.shape[0]
@@ -173,14 +181,24 @@ class RegressionProblem:
         ndarray, shape (n_forced + len(columns),)
             Forced coefficients first, then the candidates' in the order of ``columns``.
         """
-        names = (*self.forced_names, *(self.names[j] for j in columns))
-        return lstsq_scaled(self.design(columns, self.train), self.y[self.train], names)
+        key = tuple(columns)
+        if key not in self._fits:
+            names = (*self.forced_names, *(self.names[j] for j in key))
+            self._fits[key] = lstsq_scaled(self.design(key, self.train), self.y[self.train],
+                                           names)
+        return self._fits[key].copy()
 
     def score(self, columns: tuple[int, ...] | list[int], coefficients: np.ndarray,
               rows: np.ndarray | None = None) -> float:
         """NMSE (%) of a model on the validation half (or on ``rows``)."""
-        rows = self.valid if rows is None else rows
-        return nmse(self.y[rows], self.design(columns, rows) @ coefficients)
+        coefficients = np.asarray(coefficients, dtype=float)
+        if rows is not None:
+            return nmse(self.y[rows], self.design(columns, rows) @ coefficients)
+        key = (tuple(columns), coefficients.tobytes())
+        if key not in self._scores:
+            self._scores[key] = nmse(self.y[self.valid],
+                                     self.design(columns, self.valid) @ coefficients)
+        return self._scores[key]
 
 
 def lstsq_scaled(design: np.ndarray, y: np.ndarray,
