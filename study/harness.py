@@ -550,26 +550,28 @@ class PathModels:
 
 @dataclass
 class _WindowedCache:
-    """Windowed errors of the refits already integrated on one problem, and their cost.
+    """Windowed errors of the models already integrated on one problem, and their cost.
 
-    A refit is fixed by its support, so methods whose paths share a model share its score; each
-    method is charged the mean cost per model times its path's length, whoever computed it first.
+    A model is fixed by its columns (in order) and coefficients, so methods that reach the same
+    refit share its score; each method is charged the mean cost per model times its path's
+    length, whoever computed it first.
     """
 
     scores: dict = field(default_factory=dict)
     seconds: float = 0.0
 
-    def errors(self, problem: RegressionProblem, supports: list, models: list,
+    def errors(self, problem: RegressionProblem, models: list,
                data: ShootingData) -> WindowedError:
-        """Windowed errors of ``models`` (the refits of ``supports``), integrating only new ones."""
-        todo = [i for i, columns in enumerate(supports) if columns not in self.scores]
+        """Windowed errors of ``models`` (columns, coefficients), integrating only new ones."""
+        keys = [(columns, None if values is None else values.tobytes())
+                for columns, values in models]
+        todo = list(dict.fromkeys(key for key in keys if key not in self.scores))
         start = perf_counter()
-        fresh = path_errors(problem, [models[i] for i in todo], data)
+        fresh = path_errors(problem, [models[keys.index(key)] for key in todo], data)
         self.seconds += perf_counter() - start
-        for j, i in enumerate(todo):
-            self.scores[supports[i]] = (float(fresh.nmse[j]), bool(fresh.diverged[j]),
-                                        fresh.offsets[j])
-        kept = [self.scores[columns] for columns in supports]
+        for j, key in enumerate(todo):
+            self.scores[key] = (float(fresh.nmse[j]), bool(fresh.diverged[j]), fresh.offsets[j])
+        kept = [self.scores[key] for key in keys]
         return WindowedError(nmse=np.array([x[0] for x in kept]),
                              diverged=np.array([x[1] for x in kept], dtype=bool),
                              n_windows=data.windows.n_windows,
@@ -607,11 +609,8 @@ def path_models(prepared: Prepared, selection: Selection, whole: bool = True,
         models = refit_models(problem, supports)
         sizes = [len(columns) for columns in supports]
         equation_choice = supports.index(tuple(sorted(chosen)))
-        if cache is not None:
-            errors = cache.errors(problem, supports, models, prepared.shooting)
-            return PathModels(models, sizes, errors, equation_choice,
-                              choose_by_simulation_on_path(sizes, errors, equation_choice))
-    errors = path_errors(problem, models, prepared.shooting)
+    errors = (path_errors(problem, models, prepared.shooting) if cache is None
+              else cache.errors(problem, models, prepared.shooting))
     return PathModels(models, sizes, errors, equation_choice,
                       choose_by_simulation_on_path(sizes, errors, equation_choice))
 
@@ -733,10 +732,10 @@ def run_methods(prepared: Prepared, methods: Sequence[str] | None = None,
             raise RuntimeError(f"method {method} modified the shared regression problem")
         full = "simulation" in rules
         before = cache.seconds
-        path = (path_models(prepared, selection, whole=full, cache=cache if full else None)
+        path = (path_models(prepared, selection, whole=full, cache=cache)
                 if prepared.shooting is not None else None)
         path_seconds = perf_counter() - start - seconds - (cache.seconds - before)
-        if path is not None and full and "path_coefficients" not in selection.details:
+        if path is not None:
             path_seconds += cache.seconds / max(len(cache.scores), 1) * len(path.models)
         front = (scored_front(prepared, selection, path, memo)
                  if method == "exhaustive" and path is not None and full else ())

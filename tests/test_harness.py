@@ -216,6 +216,20 @@ def test_simulation_rule_picks_the_smallest_path_model_within_tolerance_of_the_b
     assert choose_by_simulation_on_path(path.sizes, path.errors, 0) == path.simulation_choice
 
 
+def test_methods_reaching_the_same_model_share_its_windowed_score_a_fresh_integration_gives(
+        prepared):
+    """Reference: each method's chosen model integrated alone, without the shared cache."""
+    cache = harness._WindowedCache()
+    selections = {m: harness.method_runners()[m](prepared) for m in ("exhaustive", "forward")}
+    shared = {m: harness.path_models(prepared, s, whole=False, cache=cache)
+              for m, s in selections.items()}
+    for method, selection in selections.items():
+        alone = harness.path_models(prepared, selection, whole=False)
+        assert shared[method].windowed(0) == alone.windowed(0)
+    assert selections["exhaustive"].terms == selections["forward"].terms
+    assert len(cache.scores) == 1  # the second method's model was not integrated again
+
+
 def test_compile_kernels_compiles_every_kernel_the_comparison_runs():
     """Reference: numba's own record of the signatures a fresh process holds after the call
     alone (compiled, or loaded from the cache): the wing's Newmark, the replica's RK4, the
