@@ -371,11 +371,16 @@ def summarize(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]], plan
         label = sweep_label(name, rig, mode)
         sub = sweep_rows[label]
         values = list(dict.fromkeys(r.value for r in sub))
+        methods = [m for m in present if m in SWEEP_METHODS]
         sweeps[label] = {"parameter": SWEEPS[name].key, "values": values,
                         "points": {str(v): {m: aggregate([r.score for r in sub
                                                           if r.score.method == m and r.value == v])
-                                            for m in present if m in SWEEP_METHODS}
-                                   for v in values}}
+                                            for m in methods}
+                                   for v in values},
+                        "ranking_resolved": {str(v): resolved_ranking(
+                            [r.score for r in sub if r.value == v], methods) for v in values},
+                        "half_seeds_shift": half_seeds_shift([r.score for r in sub],
+                                                             plan.sweep_seeds)}
     methods = {m: {**aggregate(_by(rows, m)),
                    "same_terms_as_exhaustive": agreement(rows, m),
                    "where_different": disagreements(rows, m)} for m in present}
@@ -405,6 +410,25 @@ def summarize(rows: Sequence[Score], sweep_rows: dict[str, list[SweepRow]], plan
                                           "NMSE",
                       "relevant_term": "RMS of A_true*term over the fitted samples above the "
                                        "noise RMS of the target"}}
+
+
+def half_seeds_shift(rows: Sequence[Score], seeds: Sequence[int]) -> float | None:
+    """How far a median over half the seeds lies from the median over all of them: over every
+    (sweep point, method), the median of ``|median(first half) - median(all)| / median(all)``
+    of the whole-record simulation NMSE (stable models only; ``None`` with fewer than 2 seeds)."""
+    half = set(seeds[:len(seeds) // 2])
+    groups: dict = {}
+    for r in rows:
+        if r.error is None and r.stable:
+            point = sorted((k, str(v)) for k, v in r.settings.items() if k != "seed")
+            groups.setdefault((tuple(point), r.method), []).append(r)
+    shifts = []
+    for group in groups.values():
+        first = [r.nmse_simulation for r in group if r.settings["seed"] in half]
+        every = float(np.median([r.nmse_simulation for r in group]))
+        if first and every > 0.0:
+            shifts.append(abs(float(np.median(first)) - every) / every)
+    return _median(shifts) if half else None
 
 
 def front_check(rows: Sequence[Score], method: str) -> dict:
@@ -1143,7 +1167,13 @@ def _correlated_verdict(methods: dict) -> str:
 
 
 def _sweep_sentences(results: dict) -> list[str]:
-    sentences = []
+    sentences = ["The sweeps (the equation rule, the random half split) at their two ends: at each "
+                 "seed the methods are ranked by the windowed simulation error at the comparison's "
+                 "resolution (methods the noise cannot separate tie), and the mean resolved rank "
+                 "over the seeds is given; the median whole-record simulation NMSE, the paper's "
+                 "measure, follows. Such medians move with the sample: "
+                 + _half_seeds_text(results) + "a lowest median is a weaker verdict than the "
+                 "resolved rank."]
     for name, sweep in results["sweeps"].items():
         values = sweep["values"]
         parts = []
@@ -1165,11 +1195,12 @@ def _sweep_sentences(results: dict) -> list[str]:
                 best_recall = [m for m, r in recall.items() if r >= top - 1e-9]
                 part = (f"at {value} the best mean recall is {top:.2f} ({', '.join(best_recall)}),"
                         f" the lowest {bottom:.2f} ({min(recall, key=recall.get)})")
+            part += _resolved_sweep_part(sweep["ranking_resolved"][str(value)])
             if stable:
                 low = min(stable.values())
                 best = [m for m, v in stable.items() if v <= low * (1 + TIE)]
-                part += (f", the lowest median simulation NMSE {_pct(low)} ({', '.join(best)}"
-                         f"{' tied' if len(best) > 1 else ''})")
+                part += (f"; the lowest median whole-record simulation NMSE {_pct(low)} "
+                         f"({', '.join(best)}{' tied' if len(best) > 1 else ''})")
                 if "exhaustive" in sim and "exhaustive" not in best:
                     part += f", exhaustive {_pct(sim['exhaustive'])}"
             unstable = [m for m, a in point.items() if (a["stable_share"] or 0.0) < 1.0]
@@ -1178,6 +1209,30 @@ def _sweep_sentences(results: dict) -> list[str]:
             parts.append(part)
         sentences.append(f"Sweep '{name}' ({sweep['parameter']}): " + "; ".join(parts) + ".")
     return sentences
+
+
+def _half_seeds_text(results: dict) -> str:
+    shifts = [sweep["half_seeds_shift"] for sweep in results["sweeps"].values()
+              if sweep["half_seeds_shift"] is not None]
+    seeds = len(results["rules"]["sweep_seeds"])
+    if not shifts:
+        return ""
+    spread = (f"{100 * min(shifts):.0f} %" if len(shifts) == 1 else
+              f"{100 * min(shifts):.0f} to {100 * max(shifts):.0f} % (sweep by sweep)")
+    return (f"over each sweep's points and methods, the median over its first {seeds // 2} "
+            f"seed(s) lies a median {spread} from the median over all {seeds}, so ")
+
+
+def _resolved_sweep_part(entries: Sequence[dict]) -> str:
+    """The methods first by the windowed error's resolved rank at a sweep point, and the rest's
+    mean ranks."""
+    top = entries[0]["mean_rank"]
+    first = [e["method"] for e in entries if e["mean_rank"] <= top + 1e-9]
+    rest = ", ".join(f"{e['method']} {e['mean_rank']:.1f}" for e in entries
+                     if e["method"] not in first)
+    return (f"; first by the windowed simulation error at {RESOLUTION:g} x the noise-only "
+            f"resolution: {', '.join(first)} (mean resolved rank over seeds {top:.1f}"
+            + (f"; then {rest})" if rest else ")"))
 
 
 def _first_error(point: dict) -> str:

@@ -241,3 +241,16 @@ def test_front_summary_counts_cases_per_rig_and_mode_and_names_missing_terms():
     text = comparison._front_groups(counts, {"wing/mode1": {"relevant_outside_library": ["p1^2"]},
                                              "replica/mode2": {"relevant_outside_library": []}})
     assert "wing/mode1: p1^2: 1 of the 2 cases" in text
+
+
+def test_half_seeds_shift_is_the_median_distance_of_a_half_sample_median_from_the_full_one():
+    """Hand computed: seeds 0-3 of one point; the first method 1, 2, 3, 10 (all-seed median 2.5,
+    first-half median 1.5: 0.4 off), the second constant (0 off), an unstable row ignored."""
+    def at(seed, method, sim, stable=True):
+        row = _row(method, "d", sim, stable=stable)
+        return replace(row, settings={**row.settings, "seed": seed, "noise": 0.01})
+
+    rows = [at(s, "exhaustive", x) for s, x in enumerate((1.0, 2.0, 3.0, 10.0))]
+    rows += [at(s, "forward", 5.0) for s in range(4)] + [at(4, "forward", 99.0, stable=False)]
+    assert comparison.half_seeds_shift(rows, range(4)) == pytest.approx(0.2)
+    assert comparison.half_seeds_shift(rows, [0]) is None
