@@ -6,7 +6,12 @@ import pytest
 from nlrdm.errors import OptionError, RecordError
 from nlrdm.linear.signals import burst_sine
 from nlrdm.model.terms import encode, parse_term
-from nlrdm.nonlinear.identify import identify, regression_problem, shooting_data
+from nlrdm.nonlinear.identify import (
+    BandLimitedColumns,
+    identify,
+    regression_problem,
+    shooting_data,
+)
 from nlrdm.nonlinear.states import measure_band, modal_states, responding_modes, states_in_band
 from nlrdm.records import ModalRecord
 from nlrdm.simulation.rk4 import simulate_modal
@@ -223,3 +228,19 @@ def test_shooting_data_takes_its_states_in_the_measure_band_over_the_fitted_wind
     in_regression_band = shooting_data(record, states, problem, lower_edge=1.0)
     np.testing.assert_array_equal(in_regression_band.measured, states.p_band[:, 0])
     np.testing.assert_array_equal(in_regression_band.windows.start, data.windows.start)
+
+
+def test_kept_band_limited_columns_give_a_fresh_problem_bit_for_bit_for_other_terms():
+    """Reference: each problem built afresh; a kept BandLimitedColumns serves terms it computed
+    before (among others) and new ones, in any order."""
+    record = _record(with_states=False, noise=0.005)
+    states = modal_states(record)
+    kept = BandLimitedColumns(record, states)
+    first = [parse_term(n) for n in NAMES]
+    second = [parse_term(n) for n in ("p2^3", "tanh(v1/0.01)", "p1^3")]
+    for terms in (first, second, []):
+        shared, fresh = (regression_problem(record, states, terms, 0, columns=columns)
+                         for columns in (kept, None))
+        np.testing.assert_array_equal(shared.theta, fresh.theta)
+        np.testing.assert_array_equal(shared.y, fresh.y)
+    assert set(kept._columns) == set(NAMES) | {"tanh(v1/0.01)"}

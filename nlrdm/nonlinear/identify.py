@@ -130,7 +130,7 @@ def regression_problem(record: ModalRecord, states: ModalStates, terms: Sequence
         names=tuple(t.name for t in terms), forced_names=("c", "k"), train=train, valid=valid)
 
 
-@dataclass
+@dataclass(eq=False)
 class BandLimitedColumns:
     """One record's band-limited target and candidate columns, each computed once.
 
@@ -141,8 +141,8 @@ class BandLimitedColumns:
 
     record: ModalRecord
     states: ModalStates
-    _columns: dict[str, np.ndarray] = field(default_factory=dict)
-    _target: np.ndarray | None = None
+    _columns: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
+    _target: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def target(self) -> np.ndarray:
         """``f_r - m_r a_r``, band-limited, shape (N,)."""
@@ -154,13 +154,13 @@ class BandLimitedColumns:
 
     def theta(self, terms: Sequence[Term]) -> np.ndarray:
         """The terms' band-limited columns, shape (N, len(terms))."""
+        if not terms:
+            return np.zeros((self.record.t.size, 0))
         todo = list({t.name: t for t in terms if t.name not in self._columns}.values())
         if todo:
             fresh = band_limit(evaluate(todo, self.states.p, self.states.v), self._dt(),
                                self.states.band_hz)
             self._columns.update({t.name: fresh[:, j] for j, t in enumerate(todo)})
-        if not terms:
-            return np.zeros((self.record.t.size, 0))
         return np.column_stack([self._columns[t.name] for t in terms])
 
     def _dt(self) -> float:
