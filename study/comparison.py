@@ -1219,8 +1219,10 @@ def _half_seeds_text(results: dict) -> str:
         return ""
     spread = (f"{100 * min(shifts):.0f} %" if len(shifts) == 1 else
               f"{100 * min(shifts):.0f} to {100 * max(shifts):.0f} % (sweep by sweep)")
-    return (f"over each sweep's points and methods, the median over its first {seeds // 2} "
-            f"seed(s) lies a median {spread} from the median over all {seeds}, so ")
+    half = seeds // 2
+    return (f"over each sweep's points and methods, the median over its first {half} "
+            f"seed{'s' if half > 1 else ''} lies a median {spread} from the median over all "
+            f"{seeds}, so ")
 
 
 def _resolved_sweep_part(entries: Sequence[dict]) -> str:
