@@ -145,7 +145,7 @@ def bench_section(quick: bool = False) -> tuple[str, dict]:
     result = run_bench(quick)
     rules = run_rule_check(noises=(0.1, 1.0, 5.0), seeds=(0, 1)) if quick else run_rule_check()
     text = "\n".join([
-        "## Speed: exhaustive search, branch and bound, simulation, SR3 sweep", "",
+        "## Speed: exhaustive search, branch and bound, simulation, SINDy sweeps", "",
         "Measured side by side in one run by `python -m study bench"
         f"{' --quick' if quick else ''}` on this machine (its load average is printed: the cores "
         "are shared). The plain loop is timed on a sample of subsets and extrapolated; "
