@@ -155,12 +155,11 @@ def _select_thresholded(problem: RegressionProblem, method: str, optimizer: ps.S
                   else threshold_sweep(residual.theta, residual.y, n_thresholds))
     sweep = sr3_supports if isinstance(optimizer, ps.SR3) else stlsq_supports
     path, converged = sweep(residual, optimizer, thresholds)
-    details = dict(details, thresholds=thresholds.tolist(),
-                   not_converged=int(np.sum(~np.asarray(converged))))
+    details = dict(details, thresholds=thresholds.tolist(), not_converged=int(np.sum(~converged)))
     if rule == "threshold":
         details["rule"] = rule
         return Selection.refit(problem, method, path[0], perf_counter() - start, details)
-    return select_on_path(problem, method, list(path), start, tolerance, details)
+    return select_on_path(problem, method, path, start, tolerance, details)
 
 
 def stlsq_supports(residual: Residualised, optimizer: ps.STLSQ, thresholds: np.ndarray

@@ -61,6 +61,7 @@ from nlrdm.metrics import nmse_from_sse
 from nlrdm.model.settings import MEASURE_EDGE
 from nlrdm.model.terms import evaluate, parse_term
 from nlrdm.nonlinear.identify import (
+    BandLimitedColumns,
     candidate_terms,
     regression_problem,
     shooting_data,
@@ -366,8 +367,10 @@ def _prepare_random(dataset: Dataset) -> Prepared:
     spec, record = dataset.spec, dataset.record
     library, add = LIBRARIES[spec.library]
     states = modal_states(record, start=dataset.t1)
-    terms = candidate_terms(record, states, library, add, NONLINEAR_MODES, spec.seed)
-    problem = regression_problem(record, states, terms, spec.seed)
+    columns = BandLimitedColumns(record, states)
+    terms = candidate_terms(record, states, library, add, NONLINEAR_MODES, spec.seed,
+                            columns=[columns])
+    problem = regression_problem(record, states, terms, spec.seed, columns=columns)
     rows = np.flatnonzero(states.window)
     clean_states = modal_states(dataset.clean, band_hz=states.band_hz, start=dataset.t1)
     dt = record.dt
@@ -565,9 +568,9 @@ class _WindowedCache:
         """Windowed errors of ``models`` (columns, coefficients), integrating only new ones."""
         keys = [(columns, None if values is None else values.tobytes())
                 for columns, values in models]
-        todo = list(dict.fromkeys(key for key in keys if key not in self.scores))
+        todo = {key: model for key, model in zip(keys, models) if key not in self.scores}
         start = perf_counter()
-        fresh = path_errors(problem, [models[keys.index(key)] for key in todo], data)
+        fresh = path_errors(problem, list(todo.values()), data)
         self.seconds += perf_counter() - start
         for j, key in enumerate(todo):
             self.scores[key] = (float(fresh.nmse[j]), bool(fresh.diverged[j]), fresh.offsets[j])

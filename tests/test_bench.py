@@ -1,4 +1,5 @@
-"""Tests of study.bench's simulation, identify and SR3 sections: JSON rows and correctness, no timing."""
+"""Tests of study.bench's simulation, identify, SR3 and STLSQ sections: JSON rows and correctness,
+no timing."""
 
 import json
 

@@ -170,38 +170,41 @@ class BandLimitedColumns:
 def candidate_terms(record: ModalRecord | Sequence[ModalRecord],
                     states: ModalStates | Sequence[ModalStates], library: str, add: Sequence[str],
                     modes: Sequence[int], seed: int, params: Mapping[str, float] | None = None,
-                    split: str = "random", balance: bool = False) -> list[Term]:
+                    split: str = "random", balance: bool = False,
+                    columns: Sequence[BandLimitedColumns] | None = None) -> list[Term]:
     """The library's terms plus the added effects', free parameters estimated on the data.
 
     A free parameter (friction smoothing, freeplay gap) is chosen among
     :func:`~nlrdm.nonlinear.library.candidate_parameters` by the validation NMSE of the full
-    library, on every record given (their rows stacked, each with its own split).
+    library, on every record given (their rows stacked, each with its own split). ``columns``:
+    each record's :class:`BandLimitedColumns`, to be shared with the problems built afterwards.
     """
     records, states = _as_tuple(record), _as_tuple(states)
+    columns = columns or [BandLimitedColumns(r, s) for r, s in zip(records, states)]
     effects = list(library_effects(library)) + [e for e in add if e not in library_effects(library)]
     chosen = dict(params or {})
     for name in effects:
         if effect(name).parameter and name not in chosen:
             chosen[name] = _best_parameter(records, states, effects, modes, name, chosen, seed, split,
-                                           balance)
+                                           balance, columns)
     return build_library(effects, modes, records[0].mode, chosen)
 
 
 def _best_parameter(records: tuple[ModalRecord, ...], states: tuple[ModalStates, ...],
                     effects: Sequence[str], modes: Sequence[int], name: str,
-                    known: Mapping[str, float], seed: int, split: str,
-                    balance: bool = False) -> float:
-    """The parameter of ``name`` that fits best with the whole library in the model."""
+                    known: Mapping[str, float], seed: int, split: str, balance: bool,
+                    columns: Sequence[BandLimitedColumns]) -> float:
+    """The parameter of ``name`` that fits best with the whole library in the model (each
+    record's columns band-limited once, in ``columns``)."""
     others = [e for e in effects if not effect(e).parameter or e in known]
     mode = records[0].mode
-    kept = [BandLimitedColumns(r, s) for r, s in zip(records, states)]
 
     def score(value: float) -> float:
         terms = build_library(others + [name], modes, mode, {**known, name: value})
-        problem = joint_problem(records, states, terms, seed, split, balance, kept)
-        columns = list(range(problem.n_candidates))
+        problem = joint_problem(records, states, terms, seed, split, balance, columns)
+        every = list(range(problem.n_candidates))
         try:
-            return problem.score(columns, problem.fit(columns))
+            return problem.score(every, problem.fit(every))
         except IdentificationError:
             return float("inf")
 
@@ -333,8 +336,11 @@ def identify(records: ModalRecord | Sequence[ModalRecord], library: str = "cubic
     band = band_hz or integration_band(records[0])
     states = tuple(modal_states(r, band, start, stop) for r in records)
     modes = _retained(modes, states, records[0])
-    terms = candidate_terms(records, states, library, add, modes, seed, params, split, balance)
-    problems = [regression_problem(r, s, terms, seed, split) for r, s in zip(records, states)]
+    columns = [BandLimitedColumns(r, s) for r, s in zip(records, states)]
+    terms = candidate_terms(records, states, library, add, modes, seed, params, split, balance,
+                            columns)
+    problems = [regression_problem(r, s, terms, seed, split, c)
+                for r, s, c in zip(records, states, columns)]
     problem = stack(problems, balance)
     check_library(problem)
     data = joined_data([shooting_data(r, s, p, lower_edge=measure_edge)
